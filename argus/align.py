@@ -1,0 +1,211 @@
+"""Metric alignment of a reconstruction into the robot base frame (the paper's equation 1).
+
+A learned reconstruction (VGGT) lives in its first camera's frame at an unknown scale. With the
+known camera poses ``T_world_cam`` we recover the metric scale from the ratio of the real to the
+predicted camera baseline and move the cloud into the world:
+
+    s   = |t_A - t_B| / |t^pred_A - t^pred_B|          (A, B: the largest real baseline)
+    P_W = T_world_camA (s P_A)                          (P_A: the cloud in camera A's frame)
+
+:func:`metric_scale` is the first line, :func:`pair_transform` the second; :func:`align_to_world`
+applies them (or one of the alternatives below) plus confidence filtering and a workspace crop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from torch import Tensor
+
+from argus.geometry import camera_centers, invert_rigid, transform_points, umeyama, unproject_depth
+from argus.reconstruction.base import ReconstructionOutput
+
+__all__ = ["AlignedCloud", "metric_scale", "pair_transform", "umeyama_transform", "align_to_world", "AlignMode"]
+
+AlignMode = Literal["pair", "umeyama", "known_poses"]
+
+#: Camera centres closer than this (metres, or model units for predictions) have no baseline.
+MIN_BASELINE = 1e-6
+
+
+@dataclass
+class AlignedCloud:
+    """A metric point cloud in the world (robot base) frame.
+
+    Attributes:
+        points: ``[B, N, 3]`` with ``N = V * h * w``.
+        mask: ``[B, N]`` bool, True for points that survived validity, confidence and workspace filters.
+        colors: ``[B, N, 3]``.
+        features: ``[B, N, C]`` or None.
+        scale: ``[B]`` the metric scale s applied to the model frame.
+        T_world_model: ``[B, 4, 4]`` the similarity that maps model to world (scale in its 3x3 block).
+        pair: ``[B, 2]`` the camera indices (A, B) that fixed the scale.
+    """
+
+    points: Tensor
+    mask: Tensor
+    colors: Tensor
+    features: Tensor | None
+    scale: Tensor
+    T_world_model: Tensor
+    pair: Tensor
+
+
+def largest_baseline_pair(T_world_cam: Tensor) -> tuple[Tensor, Tensor]:
+    """Indices ``a, b [B]`` of the two cameras farthest apart, and that distance ``[B]``.
+
+    Args:
+        T_world_cam: ``[B, V, 4, 4]``, V >= 2.
+    """
+    c = camera_centers(T_world_cam)
+    B, V, _ = c.shape
+    d = torch.cdist(c.double(), c.double()).view(B, V * V)
+    best = d.argmax(-1)
+    return torch.stack([best // V, best % V], dim=-1), d.gather(-1, best[:, None])[:, 0].to(c.dtype)
+
+
+def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor]:
+    """Equation 1's scale: real over predicted baseline of the largest-baseline pair.
+
+    Args:
+        T_world_cam: ``[B, V, 4, 4]`` known poses.
+        T_model_cam: ``[B, V, 4, 4]`` predicted poses in the model frame.
+    Returns:
+        ``s [B]`` and the pair ``[B, 2]``.
+    Raises:
+        ValueError: fewer than 2 views, coincident camera centres, or a zero predicted baseline.
+    """
+    if T_world_cam.shape[1] < 2:
+        raise ValueError(f"extrinsics must hold at least 2 views to fix the metric scale; got V={T_world_cam.shape[1]}")
+    pair, real = largest_baseline_pair(T_world_cam)
+    if bool((real < MIN_BASELINE).any()):
+        raise ValueError(
+            f"extrinsics: all camera centres coincide (largest baseline {float(real.min()):.2e} m); "
+            "the metric scale needs two cameras at different positions"
+        )
+    cp = camera_centers(T_model_cam)
+    idx = pair[..., None].expand(-1, -1, 3)
+    pa, pb = cp.gather(1, idx).unbind(1)
+    pred = (pa - pb).norm(dim=-1)
+    if bool((pred < MIN_BASELINE * real).any()):
+        raise ValueError(
+            f"T_model_cam: the predicted baseline of cameras {pair[pred.argmin()].tolist()} is zero "
+            f"({float(pred.min()):.2e}); the reconstruction's poses cannot fix the scale"
+        )
+    return real / pred, pair
+
+
+def _similarity(s: Tensor, R: Tensor, t: Tensor) -> Tensor:
+    M = torch.zeros(*R.shape[:-2], 4, 4, dtype=R.dtype, device=R.device)
+    M[..., :3, :3] = s[..., None, None] * R
+    M[..., :3, 3] = t
+    M[..., 3, 3] = 1
+    return M
+
+
+def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Equation 1 as a similarity ``T_world_model [B, 4, 4]``: ``T_world_camA * S(s) * T_camA_model``.
+
+    Expanding ``P_W = R_wA s R_mA^T (P_m - t_mA) + t_wA``. Returns the transform, ``s`` and the pair.
+    """
+    s, pair = metric_scale(T_world_cam, T_model_cam)
+    a = pair[:, 0, None, None, None].expand(-1, 1, 4, 4)
+    T_wA = T_world_cam.gather(1, a)[:, 0]
+    T_mA = T_model_cam.gather(1, a)[:, 0]
+    R = T_wA[:, :3, :3] @ T_mA[:, :3, :3].transpose(-1, -2)
+    t = T_wA[:, :3, 3] - s[:, None] * (R @ T_mA[:, :3, 3, None])[..., 0]
+    return _similarity(s, R, t), s, pair
+
+
+def umeyama_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor]:
+    """Sim(3) least-squares fit of all predicted to all known camera centres (needs V >= 3
+    centres that are not collinear). Returns ``T_world_model [B, 4, 4]`` and ``s [B]``."""
+    V = T_world_cam.shape[1]
+    if V < 3:
+        raise ValueError(f"align mode 'umeyama' needs at least 3 views; got V={V} (use mode='pair')")
+    src, dst = camera_centers(T_model_cam).double(), camera_centers(T_world_cam).double()
+    s, R, t = umeyama(src, dst)
+    if bool((s <= 0).any()) or not bool(torch.isfinite(s).all()):
+        raise ValueError("T_model_cam: predicted camera centres are degenerate (coincident or collinear); Umeyama failed")
+    dt = T_world_cam.dtype
+    return _similarity(s, R, t).to(dt), s.to(dt)
+
+
+def _filter_confidence(conf: Tensor, valid: Tensor, percentile: float | None, threshold: float | None) -> Tensor:
+    """Keep points above an absolute threshold and above the given percentile of each sample's
+    valid confidences. ``conf, valid [B, N]``."""
+    keep = valid.clone()
+    if threshold is not None:
+        keep &= conf >= threshold
+    if percentile is not None:
+        if not 0.0 <= percentile < 100.0:
+            raise ValueError(f"conf_percentile must be in [0, 100); got {percentile}")
+        masked = torch.where(keep, conf, torch.full_like(conf, float("nan")))
+        q = torch.nanquantile(masked.float(), percentile / 100.0, dim=-1, keepdim=True)
+        keep &= conf >= torch.nan_to_num(q, nan=float("inf")).to(conf.dtype)
+    return keep
+
+
+def align_to_world(
+    rec: ReconstructionOutput,
+    extrinsics: Tensor,
+    mode: AlignMode = "pair",
+    conf_percentile: float | None = None,
+    conf_threshold: float | None = None,
+    workspace: Tensor | None = None,
+) -> AlignedCloud:
+    """Bring a reconstruction into the metric world frame.
+
+    Modes:
+        ``pair``: equation 1 (baseline-ratio scale, then camera A's known pose).
+        ``umeyama``: Sim(3) fit of all predicted to all known camera centres (3+ views).
+        ``known_poses``: place each view's predicted depth with the *known* intrinsics
+            (``rec.intrinsics``) and extrinsics, scaled by equation 1's ratio; the predicted poses
+            only fix the scale, so their rotation errors cannot shift one view against another.
+    A reconstruction that is already metric in the world frame (``rec.metric_world``) is passed
+    through whatever the mode.
+
+    Args:
+        rec: backend output, ``points [B, V, h, w, 3]`` etc.
+        extrinsics: ``[B, V, 4, 4]`` known ``T_world_cam``.
+        conf_percentile: drop each sample's points below this percentile of confidence.
+        conf_threshold: drop points with confidence below this value.
+        workspace: ``[2, 3]`` or ``[B, 2, 3]`` world box (min corner, max corner) to crop to.
+    """
+    B, V, h, w, _ = rec.points.shape
+    dev, dt = rec.points.device, rec.points.dtype
+    if rec.metric_world:
+        T = torch.eye(4, device=dev, dtype=dt).expand(B, 4, 4)
+        s = torch.ones(B, device=dev, dtype=dt)
+        pair = torch.zeros(B, 2, dtype=torch.long, device=dev)
+        pts = rec.points
+    elif mode == "pair":
+        T, s, pair = pair_transform(extrinsics, rec.T_model_cam)
+        pts = transform_points(T[:, None], rec.points.reshape(B, V, h * w, 3)).view(B, V, h, w, 3)
+    elif mode == "umeyama":
+        T, s = umeyama_transform(extrinsics, rec.T_model_cam)
+        pair = largest_baseline_pair(extrinsics)[0]
+        pts = transform_points(T[:, None], rec.points.reshape(B, V, h * w, 3)).view(B, V, h, w, 3)
+    elif mode == "known_poses":
+        if rec.depth is None or rec.intrinsics is None:
+            raise ValueError("align mode 'known_poses' needs a reconstruction with depth and intrinsics; got None")
+        T, s, pair = pair_transform(extrinsics, rec.T_model_cam)  # T reported; only s is used
+        cam = unproject_depth(rec.depth * s[:, None, None, None], rec.intrinsics)  # [B, V, h, w, 3]
+        pts = transform_points(extrinsics, cam.reshape(B, V, h * w, 3)).view(B, V, h, w, 3)
+    else:
+        raise ValueError(f"mode must be one of 'pair', 'umeyama', 'known_poses'; got {mode!r}")
+
+    pts = pts.reshape(B, V * h * w, 3)
+    valid = rec.valid.reshape(B, -1) & torch.isfinite(pts).all(-1)
+    mask = _filter_confidence(rec.confidence.reshape(B, -1), valid, conf_percentile, conf_threshold)
+    if workspace is not None:
+        box = torch.as_tensor(workspace, device=dev, dtype=dt)
+        if box.shape not in ((2, 3), (B, 2, 3)):
+            raise ValueError(f"workspace must be [2, 3] or [B, 2, 3] (min and max corners); got {list(box.shape)}")
+        box = box.expand(B, 2, 3)
+        mask &= ((pts >= box[:, None, 0]) & (pts <= box[:, None, 1])).all(-1)
+    colors = rec.colors.reshape(B, V * h * w, 3)
+    feats = rec.features.reshape(B, V * h * w, -1) if rec.features is not None else None
+    return AlignedCloud(points=pts, mask=mask, colors=colors, features=feats, scale=s, T_world_model=T, pair=pair)

@@ -1,0 +1,121 @@
+"""`make demo`: ARGUS on an analytic tabletop, every reconstruction mode side by side.
+
+Two RGB-D views from cameras 120 degrees apart go through the layer; each case writes one PNG
+(input views | canonical render | analytic ground truth | error) and prints PSNR on covered
+pixels and the coverage of the ground truth's visible surface.
+
+    python -m argus.demo --out outputs/demo
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image, ImageDraw
+
+import argus
+from argus.reconstruction import DepthReconstruction
+from argus.synthetic import TabletopScene, intrinsics_from_fov, orbit_camera
+
+VIEW_SIZE = (392, 518)  # H, W: VGGT's input size for 4:3 images
+CANON_SIZE = (224, 224)
+CANON_EYE, CANON_TARGET = (0.0, -0.9, 0.8), (0.0, 0.0, 0.05)
+
+CASES = {
+    "depth_metric": (DepthReconstruction(), "pair"),
+    "emulated_vggt_scale0.37": (DepthReconstruction(emulate_model_frame=True, scale=0.37), "pair"),
+    "emulated_vggt_noisy_pair": (DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=1.0, pose_noise_m=0.005), "pair"),
+    "emulated_vggt_noisy_known_poses": (DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=1.0, pose_noise_m=0.005), "known_poses"),
+}
+
+
+def make_views(scene: TabletopScene) -> dict[str, torch.Tensor]:
+    """Two RGB-D views, azimuth -60 and +60 degrees (1.5 m baseline), as a batch of one."""
+    K = intrinsics_from_fov(55.0, VIEW_SIZE).expand(2, 3, 3).contiguous()
+    T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])
+    rgb, depth = scene.render(K, T, VIEW_SIZE)
+    return dict(images=rgb[None], intrinsics=K[None], extrinsics=T[None], depth=depth[None])
+
+
+def ground_truth(scene: TabletopScene, supersample: int = 4) -> tuple[torch.Tensor, torch.Tensor]:
+    """Canonical RGB, box-filtered from ``supersample``^2 ray-cast samples per pixel, and the
+    mask of pixels fully on the scene."""
+    big = (CANON_SIZE[0] * supersample, CANON_SIZE[1] * supersample)
+    cam = argus.CanonicalCamera.look_at(CANON_EYE, CANON_TARGET, fov_deg=50.0, image_size=big)
+    rgb, depth = scene.render(cam.K, cam.T_world_cam, big)
+    hit = F.avg_pool2d((depth > 0).float()[None, None], supersample)[0, 0] == 1
+    return F.avg_pool2d(rgb[None], supersample)[0], hit
+
+
+def score(out: argus.ARGUSOutput, gt_rgb: torch.Tensor, gt_hit: torch.Tensor) -> tuple[float, float]:
+    """PSNR (dB) on pixels both covered by the render (alpha > 0.5) and by the scene; coverage."""
+    covered = (out.mask[0, 0] > 0.5) & gt_hit
+    mse = (out.image[0] - gt_rgb).square().mean(0)[covered].mean()
+    return float(-10 * torch.log10(mse)), float(covered.sum() / gt_hit.sum())
+
+
+def to_pil(img: torch.Tensor, size: tuple[int, int] | None = None) -> Image.Image:
+    arr = (img.clamp(0, 1).permute(1, 2, 0).cpu().numpy() * 255).round().astype(np.uint8)
+    im = Image.fromarray(arr)
+    return im.resize((size[1], size[0]), Image.BILINEAR) if size else im
+
+
+def panel(views: torch.Tensor, render: torch.Tensor, gt: torch.Tensor, title: str) -> Image.Image:
+    """views ``[V, 3, H, W]``, render and gt ``[3, h, w]`` -> one labelled strip."""
+    h = CANON_SIZE[0]
+    vw = int(round(VIEW_SIZE[1] * h / VIEW_SIZE[0]))
+    err = (render - gt).abs().mean(0, keepdim=True).mul(4).expand(3, -1, -1)
+    tiles = [(to_pil(v, (h, vw)), f"input view {i}") for i, v in enumerate(views)]
+    tiles += [(to_pil(render), "ARGUS canonical"), (to_pil(gt), "ground truth"), (to_pil(err), "|error| x4")]
+    width = sum(t.width for t, _ in tiles) + 8 * (len(tiles) - 1)
+    canvas = Image.new("RGB", (width, h + 40), (255, 255, 255))
+    draw = ImageDraw.Draw(canvas)
+    x = 0
+    for tile, label in tiles:
+        canvas.paste(tile, (x, 22))
+        draw.text((x + 4, 4), label, fill=(0, 0, 0))
+        x += tile.width + 8
+    draw.text((4, h + 26), title, fill=(0, 0, 0))
+    return canvas
+
+
+def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=Path("outputs/demo"), help="folder for the PNGs and metrics.json")
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    dev = torch.device(args.device)
+
+    scene = TabletopScene()
+    views = {k: v.to(dev) for k, v in make_views(scene).items()}
+    gt_rgb, gt_hit = (x.to(dev) for x in ground_truth(scene))
+    cam = argus.CanonicalCamera.look_at(CANON_EYE, CANON_TARGET, fov_deg=50.0, image_size=CANON_SIZE).to(dev)
+    print(f"views: 2 x {VIEW_SIZE[1]}x{VIEW_SIZE[0]} RGB-D ({2 * VIEW_SIZE[0] * VIEW_SIZE[1]:,} points) -> canonical {CANON_SIZE[1]}x{CANON_SIZE[0]} on {dev}")
+    results = {}
+    for name, (rec, mode) in CASES.items():
+        layer = argus.ARGUS(reconstruction=rec, canonical=cam, align_mode=mode).to(dev)
+        layer(**views)  # warm-up
+        t0 = time.perf_counter()
+        out = layer(**views)
+        if dev.type == "cuda":
+            torch.cuda.synchronize()
+        dt = time.perf_counter() - t0
+        psnr, cov = score(out, gt_rgb, gt_hit)
+        results[name] = dict(psnr_db=round(psnr, 2), coverage=round(cov, 4), scale=round(float(out.cloud.scale[0]), 4), seconds=round(dt, 3))
+        title = f"{name} (align={mode}): PSNR {psnr:.2f} dB on covered pixels, coverage {cov:.1%}, scale s={float(out.cloud.scale[0]):.4f}"
+        panel(views["images"][0], out.image[0], gt_rgb, title).save(args.out / f"{name}.png")
+        print(f"  {name:34s} align={mode:12s} PSNR {psnr:6.2f} dB  coverage {cov:6.1%}  s={float(out.cloud.scale[0]):.4f}  {dt * 1e3:6.0f} ms")
+    (args.out / "metrics.json").write_text(json.dumps(results, indent=2))
+    print(f"wrote {len(CASES)} PNGs and metrics.json to {args.out}/")
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""Point rasterizer: projects points and expands each into the pixels of its footprint.
+
+Kept apart from the compositor (as in pytorch3d): the rasterizer only answers "which point
+touches which pixel, how strongly, at what depth"; :mod:`argus.render.composite` blends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from argus.geometry import invert_rigid, project_points, transform_points
+
+__all__ = ["Fragments", "project_to_camera", "rasterize_points", "hard_zbuffer"]
+
+
+@dataclass
+class Fragments:
+    """Point-pixel pairs of one rasterization, flat over the batch (M fragments).
+
+    Attributes:
+        pixel: ``[M]`` int64 index into the flattened ``B * H * W`` image grid.
+        point: ``[M]`` int64 index into the flattened ``B * N`` points.
+        weight: ``[M]`` footprint weight in (0, 1], differentiable in the point's position.
+        z: ``[M]`` the point's depth along the optical axis.
+        shape: ``(B, H, W)``.
+    """
+
+    pixel: Tensor
+    point: Tensor
+    weight: Tensor
+    z: Tensor
+    shape: tuple[int, int, int]
+
+
+def project_to_camera(points: Tensor, K: Tensor, T_world_cam: Tensor, orthographic: bool = False) -> tuple[Tensor, Tensor]:
+    """World ``points [B, N, 3]`` to pixels ``uv [B, N, 2]`` and depth ``z [B, N]``."""
+    return project_points(transform_points(invert_rigid(T_world_cam), points), K, orthographic=orthographic)
+
+
+def rasterize_points(
+    uv: Tensor,
+    z: Tensor,
+    valid: Tensor,
+    image_size: tuple[int, int],
+    radius: Tensor | float,
+    near: float = 1e-3,
+) -> Fragments:
+    """Expand projected points into footprint fragments.
+
+    Each point covers the pixels whose centres lie within ``radius`` pixels of it along both axes,
+    weighted by the separable, compact, C1-smooth kernel ``w = k(du) k(dv)`` with
+    ``k(x) = (1 - x^2 / r^2)^2`` on ``|x| < r``: zero with zero slope at the rim, so gradients with
+    respect to the position stay continuous as pixels enter and leave a footprint, and separable
+    so the per-tap work is one product. Memory is linear in N times the footprint
+    (``(floor(2 r_max) + 1)^2`` taps per point, those with zero weight dropped).
+
+    Args:
+        uv: ``[B, N, 2]`` pixel coordinates (pixel centres at integer + 0.5).
+        z: ``[B, N]`` depth; points with ``z <= near`` are dropped.
+        valid: ``[B, N]`` bool.
+        image_size: ``(H, W)``.
+        radius: footprint radius in pixels, a float or ``[B, N]`` per point.
+        near: near clipping depth.
+    """
+    B, N = z.shape
+    H, W = image_size
+    r = torch.as_tensor(radius, dtype=uv.dtype, device=uv.device).expand(B, N)
+    r_max = float(r.detach().max()) if r.numel() else 0.0
+    taps = int(math.floor(2 * r_max)) + 1
+    u, v = uv[..., 0], uv[..., 1]
+    # Cull before expanding: behind the camera, outside the image by more than the footprint.
+    keep = valid & (z > near) & torch.isfinite(uv).all(-1) & (u > -r) & (u < W + r) & (v > -r) & (v < H + r)
+    flat = keep.view(-1).nonzero().squeeze(1)  # index into B * N
+    b = flat // N
+    u, v, r, zk = u.reshape(-1)[flat], v.reshape(-1)[flat], r.reshape(-1)[flat], z.reshape(-1)[flat]
+    offs = torch.arange(taps, device=uv.device)
+    inv_r2 = 1.0 / r.square()
+
+    def axis(c: Tensor, size: int) -> tuple[Tensor, Tensor]:
+        # Leftmost pixel whose centre can be within r: ceil(c - r - 0.5); then T taps from there.
+        p = torch.ceil(c.detach() - r.detach() - 0.5).long()[:, None] + offs  # [M0, T]
+        k = (1 - (p + 0.5 - c[:, None]).square() * inv_r2[:, None]).clamp(min=0).square()
+        return p, torch.where((p >= 0) & (p < size), k, torch.zeros_like(k))
+
+    px, ku = axis(u, W)
+    py, kv = axis(v, H)
+    w = (kv[:, :, None] * ku[:, None, :]).view(-1)  # [M0 * T * T]
+    pix = ((b * H)[:, None] + py).mul_(W)[:, :, None] + px[:, None, :]
+    sel = (w > 0).nonzero().squeeze(1)
+    src = sel // (taps * taps)
+    return Fragments(pixel=pix.view(-1)[sel], point=flat[src], weight=w[sel], z=zk[src], shape=(B, H, W))
+
+
+def hard_zbuffer(
+    points: Tensor, K: Tensor, T_world_cam: Tensor, image_size: tuple[int, int], valid: Tensor | None = None, orthographic: bool = False
+) -> Tensor:
+    """Reference hard z-buffer: each point writes its depth to the one pixel it falls in; the
+    nearest wins (scatter-min). Returns depth ``[B, 1, H, W]``, 0 where empty. Not differentiable
+    in position; used as the speed baseline and for visibility checks."""
+    B, N, _ = points.shape
+    H, W = image_size
+    uv, z = project_to_camera(points, K, T_world_cam, orthographic)
+    ix, iy = uv[..., 0].floor().long(), uv[..., 1].floor().long()
+    ok = (z > 1e-3) & (ix >= 0) & (ix < W) & (iy >= 0) & (iy < H)
+    if valid is not None:
+        ok &= valid
+    b = torch.arange(B, device=points.device)[:, None].expand(B, N)
+    idx = ((b * H + iy.clamp(0, H - 1)) * W + ix.clamp(0, W - 1))[ok]
+    buf = torch.full((B * H * W,), float("inf"), dtype=points.dtype, device=points.device)
+    buf.scatter_reduce_(0, idx, z[ok], reduce="amin")
+    return torch.where(torch.isinf(buf), 0.0, buf).view(B, 1, H, W)

@@ -1,0 +1,133 @@
+"""Equation 1 and the alternative alignments against clouds whose answer is known."""
+
+import pytest
+import torch
+
+from argus.align import align_to_world, largest_baseline_pair, metric_scale, pair_transform
+from argus.geometry import invert_rigid, pose_from_axis_angle, transform_points
+from argus.reconstruction import DepthReconstruction, ReconstructionOutput
+
+
+def model_frame_output(world: torch.Tensor, T_world_cam: torch.Tensor, scale: torch.Tensor) -> ReconstructionOutput:
+    """The world cloud ``[B, V, h, w, 3]`` as a learned model would give it: in view 0's frame, scaled."""
+    B, V, h, w, _ = world.shape
+    T_model_world = invert_rigid(T_world_cam[:, :1])
+    T_model_cam = T_model_world @ T_world_cam
+    T_model_cam[..., :3, 3] *= scale[:, None, None]
+    pts = transform_points(T_model_world, world.reshape(B, V, -1, 3)) * scale[:, None, None, None]
+    ones = torch.ones(B, V, h, w, dtype=world.dtype)
+    return ReconstructionOutput(
+        points=pts.view(B, V, h, w, 3), confidence=ones, colors=torch.rand(B, V, h, w, 3, dtype=world.dtype),
+        T_model_cam=T_model_cam, valid=ones.bool(),
+    )
+
+
+def poses(B, V, g, dtype=torch.float64):
+    return pose_from_axis_angle(torch.randn(B, V, 3, generator=g, dtype=dtype), torch.randn(B, V, 3, generator=g, dtype=dtype))
+
+
+@pytest.mark.parametrize("V", [2, 3, 5])
+def test_known_cloud_comes_back_to_the_world(V):
+    g = torch.Generator().manual_seed(V)
+    B = 3
+    T = poses(B, V, g)
+    world = torch.randn(B, V, 4, 5, 3, generator=g, dtype=torch.float64)
+    scale = torch.rand(B, generator=g, dtype=torch.float64) * 5 + 0.05
+    rec = model_frame_output(world, T, scale)
+    cloud = align_to_world(rec, T, mode="pair")
+    torch.testing.assert_close(cloud.points, world.reshape(B, -1, 3), atol=1e-5, rtol=0)
+    torch.testing.assert_close(cloud.scale, 1 / scale)
+    if V >= 3:
+        cloud = align_to_world(rec, T, mode="umeyama")
+        torch.testing.assert_close(cloud.points, world.reshape(B, -1, 3), atol=1e-5, rtol=0)
+
+
+def test_baseline_ratio_closed_form():
+    # Cameras 1 m apart in the world, 0.25 apart in the model: s = 4.
+    T = torch.eye(4).repeat(1, 2, 1, 1)
+    T[0, 1, 0, 3] = 1.0
+    Tm = torch.eye(4).repeat(1, 2, 1, 1)
+    Tm[0, 1, 1, 3] = 0.25
+    s, pair = metric_scale(T, Tm)
+    torch.testing.assert_close(s, torch.tensor([4.0]))
+    assert pair.tolist() == [[0, 1]]
+
+
+def test_largest_baseline_pair_is_used_with_three_cameras():
+    T = torch.eye(4).repeat(1, 3, 1, 1)
+    T[0, 0, :3, 3] = torch.tensor([0.0, 0.0, 0.0])
+    T[0, 1, :3, 3] = torch.tensor([0.1, 0.0, 0.0])
+    T[0, 2, :3, 3] = torch.tensor([0.0, 2.0, 0.0])  # the far one: pair (1, 2) has the largest baseline
+    pair, dist = largest_baseline_pair(T)
+    assert sorted(pair[0].tolist()) == [1, 2]
+    torch.testing.assert_close(dist, torch.tensor([(0.1**2 + 4) ** 0.5]))
+    # A prediction whose short baseline is wrong (0->1) but long one right (1->2) gives s = 1 exactly.
+    Tm = T.clone()
+    Tm[0, 1, :3, 3] = torch.tensor([0.0, 0.0, 0.0])
+    Tm[0, 2, :3, 3] = torch.tensor([-0.1, 2.0, 0.0])
+    s, _ = metric_scale(T, Tm)
+    torch.testing.assert_close(s, torch.tensor([1.0]))
+
+
+def test_pair_transform_matches_equation_one():
+    g = torch.Generator().manual_seed(3)
+    T = poses(1, 2, g)
+    Tm = poses(1, 2, g)
+    M, s, pair = pair_transform(T, Tm)
+    a = int(pair[0, 0])
+    P_m = torch.randn(1, 7, 3, generator=g, dtype=torch.float64)
+    P_A = transform_points(invert_rigid(Tm[:, a]), P_m)  # the cloud in camera A's frame
+    expected = transform_points(T[:, a], s[:, None, None] * P_A)
+    torch.testing.assert_close(transform_points(M, P_m), expected)
+
+
+def test_known_poses_mode_ignores_predicted_rotation_errors():
+    g = torch.Generator().manual_seed(4)
+    B, V, h, w = 2, 2, 6, 8
+    T = poses(B, V, g)
+    K = torch.tensor([[10.0, 0, 4], [0, 10.0, 3], [0, 0, 1]], dtype=torch.float64).expand(B, V, 3, 3)
+    depth = 1 + torch.rand(B, V, h, w, generator=g, dtype=torch.float64)
+    images = torch.rand(B, V, 3, h, w, generator=g, dtype=torch.float64)
+    truth = DepthReconstruction()(images, K, T, depth)
+    noisy = DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=3.0)(images, K, T, depth)
+    exact = align_to_world(noisy, T, mode="known_poses")
+    # Only view 0 and the baseline length matter: rotation noise on view 1 leaves the scale and
+    # hence the cloud almost exact, unlike 'pair' mode where view 1's points follow its noisy pose.
+    err_known = (exact.points - truth.points.reshape(B, -1, 3)).norm(dim=-1).max()
+    err_pair = (align_to_world(noisy, T, mode="pair").points - truth.points.reshape(B, -1, 3)).norm(dim=-1).max()
+    assert err_known < 1e-6 and err_pair > 1e-2
+
+
+def test_confidence_and_workspace_filters():
+    B, V, h, w = 1, 2, 10, 10
+    world = torch.stack(torch.meshgrid(torch.linspace(-1, 1, 10), torch.linspace(-1, 1, 10), indexing="ij"), -1)
+    world = torch.cat([world, torch.zeros(10, 10, 1)], -1).expand(B, V, h, w, 3).contiguous()
+    conf = torch.arange(B * V * h * w, dtype=torch.float32).view(B, V, h, w)
+    rec = ReconstructionOutput(points=world, confidence=conf, colors=world.clone(), T_model_cam=torch.eye(4).expand(B, V, 4, 4),
+                               valid=torch.ones(B, V, h, w, dtype=torch.bool), metric_world=True)
+    kept = align_to_world(rec, torch.eye(4).expand(B, V, 4, 4), conf_percentile=75.0).mask
+    assert int(kept.sum()) == 50  # the top quarter of 200
+    kept = align_to_world(rec, torch.eye(4).expand(B, V, 4, 4), conf_threshold=190.0).mask
+    assert int(kept.sum()) == 10
+    box = torch.tensor([[-0.5, -0.5, -0.1], [0.5, 0.5, 0.1]])
+    cloud = align_to_world(rec, torch.eye(4).expand(B, V, 4, 4), workspace=box)
+    assert bool((cloud.points[cloud.mask].abs() <= 0.5).all()) and int(cloud.mask.sum()) == 2 * 4 * 4
+
+
+def test_bad_alignment_inputs():
+    T = torch.eye(4).repeat(1, 2, 1, 1)  # both cameras at the origin
+    with pytest.raises(ValueError, match="same|coincide"):
+        metric_scale(T, T)
+    T[0, 1, 0, 3] = 1.0
+    Tm = torch.eye(4).repeat(1, 2, 1, 1)
+    with pytest.raises(ValueError, match="predicted baseline"):
+        metric_scale(T, Tm)
+    with pytest.raises(ValueError, match="at least 2 views"):
+        metric_scale(T[:, :1], Tm[:, :1])
+    rec = model_frame_output(torch.randn(1, 2, 2, 2, 3, dtype=torch.float64), T.double(), torch.ones(1, dtype=torch.float64))
+    with pytest.raises(ValueError, match="umeyama.*3 views"):
+        align_to_world(rec, T.double(), mode="umeyama")
+    with pytest.raises(ValueError, match="mode"):
+        align_to_world(rec, T.double(), mode="bogus")
+    with pytest.raises(ValueError, match="conf_percentile"):
+        align_to_world(rec, T.double(), conf_percentile=100.0)

@@ -1,0 +1,128 @@
+"""Camera geometry against closed-form cases."""
+
+import math
+
+import pytest
+import torch
+
+from argus.camera import CanonicalCamera
+from argus.geometry import (
+    camera_centers, invert_rigid, look_at, make_pose, plucker_rays, pose_from_axis_angle,
+    project_points, transform_points, umeyama, unproject_depth,
+)
+
+
+def random_pose(n: int, g: torch.Generator, dtype=torch.float64) -> torch.Tensor:
+    return pose_from_axis_angle(torch.randn(n, 3, generator=g, dtype=dtype), torch.randn(n, 3, generator=g, dtype=dtype))
+
+
+def test_pose_inversion_closed_form():
+    g = torch.Generator().manual_seed(0)
+    T = random_pose(8, g)
+    Ti = invert_rigid(T)
+    torch.testing.assert_close(T @ Ti, torch.eye(4, dtype=T.dtype).expand(8, 4, 4), atol=1e-12, rtol=0)
+    # closed form: R^T, -R^T t
+    torch.testing.assert_close(Ti[:, :3, :3], T[:, :3, :3].transpose(1, 2))
+    torch.testing.assert_close(Ti[:, :3, 3], -(T[:, :3, :3].transpose(1, 2) @ T[:, :3, 3, None])[..., 0])
+
+
+def test_rotation_about_z_by_90_degrees():
+    T = pose_from_axis_angle(torch.tensor([0.0, 0.0, math.pi / 2], dtype=torch.float64), torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64))
+    p = transform_points(T, torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64))
+    torch.testing.assert_close(p, torch.tensor([[1.0, 3.0, 3.0]], dtype=torch.float64), atol=1e-12, rtol=0)
+
+
+def test_look_at_is_opencv():
+    # Camera at +2 z looking straight down at the origin with up = +y: z_cam = -z_world,
+    # x_cam = forward x up = (0,0,-1) x (0,1,0) = (1,0,0), y_cam = z x x = (0,-1,0).
+    T = look_at(torch.tensor([0.0, 0.0, 2.0]), torch.zeros(3), torch.tensor([0.0, 1.0, 0.0]))
+    torch.testing.assert_close(T[:3, :3], torch.tensor([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]))
+    torch.testing.assert_close(camera_centers(T), torch.tensor([0.0, 0.0, 2.0]))
+    # The target projects to the principal point.
+    K = torch.tensor([[100.0, 0, 32], [0, 100.0, 24], [0, 0, 1]])
+    uv, z = project_points(transform_points(invert_rigid(T), torch.zeros(1, 3)), K)
+    torch.testing.assert_close(uv, torch.tensor([[32.0, 24.0]]))
+    torch.testing.assert_close(z, torch.tensor([2.0]))
+
+
+def test_look_at_rejects_up_parallel_to_view():
+    with pytest.raises(ValueError, match="up"):
+        look_at(torch.tensor([0.0, 0.0, 2.0]), torch.zeros(3), torch.tensor([0.0, 0.0, 1.0]))
+
+
+def test_project_unproject_round_trip_with_pixel_centres():
+    K = torch.tensor([[120.0, 0.5, 40.3], [0, 110.0, 29.7], [0, 0, 1]], dtype=torch.float64)
+    depth = 0.5 + torch.rand(60, 80, dtype=torch.float64)
+    P = unproject_depth(depth, K)  # [H, W, 3]
+    uv, z = project_points(P.reshape(-1, 3), K)
+    v, u = torch.meshgrid(torch.arange(60, dtype=torch.float64), torch.arange(80, dtype=torch.float64), indexing="ij")
+    torch.testing.assert_close(uv, torch.stack([u + 0.5, v + 0.5], -1).reshape(-1, 2), atol=1e-9, rtol=0)
+    torch.testing.assert_close(z, depth.reshape(-1), atol=1e-12, rtol=0)
+
+
+def test_orthographic_projection():
+    K = torch.tensor([[100.0, 0, 50], [0, 100.0, 50], [0, 0, 1]])
+    uv, z = project_points(torch.tensor([[0.1, -0.2, 3.0]]), K, orthographic=True)
+    torch.testing.assert_close(uv, torch.tensor([[60.0, 30.0]]))
+
+
+def test_umeyama_recovers_known_sim3():
+    g = torch.Generator().manual_seed(1)
+    src = torch.randn(4, 10, 3, generator=g, dtype=torch.float64)
+    T = random_pose(4, g)
+    s = torch.rand(4, generator=g, dtype=torch.float64) * 3 + 0.1
+    dst = s[:, None, None] * src @ T[:, :3, :3].transpose(1, 2) + T[:, None, :3, 3]
+    s_hat, R_hat, t_hat = umeyama(src, dst)
+    torch.testing.assert_close(s_hat, s)
+    torch.testing.assert_close(R_hat, T[:, :3, :3])
+    torch.testing.assert_close(t_hat, T[:, :3, 3])
+
+
+def test_umeyama_handles_reflection_case():
+    # Planar points: the SVD may prefer a reflection; the result must still be a rotation.
+    g = torch.Generator().manual_seed(2)
+    src = torch.randn(1, 6, 3, generator=g, dtype=torch.float64)
+    src[..., 2] = 0
+    R = pose_from_axis_angle(torch.tensor([[0.3, -1.0, 0.2]], dtype=torch.float64), torch.zeros(1, 3, dtype=torch.float64))[:, :3, :3]
+    dst = src @ R.transpose(1, 2)
+    _, R_hat, _ = umeyama(src, dst)
+    torch.testing.assert_close(torch.linalg.det(R_hat), torch.ones(1, dtype=torch.float64))
+    torch.testing.assert_close(R_hat, R)
+
+
+def test_plucker_rays_closed_form():
+    K = torch.tensor([[2.0, 0, 1], [0, 2.0, 1], [0, 0, 1]])
+    T = make_pose(torch.eye(3), torch.tensor([1.0, 0.0, 0.0]))
+    r = plucker_rays(K, T, (2, 2))  # [6, 2, 2]
+    d, m = r[:3], r[3:]
+    torch.testing.assert_close(d.norm(dim=0), torch.ones(2, 2))
+    # moment is o x d and orthogonal to d
+    torch.testing.assert_close((d * m).sum(0), torch.zeros(2, 2), atol=1e-6, rtol=0)
+    d00 = torch.nn.functional.normalize(torch.tensor([-0.25, -0.25, 1.0]), dim=0)
+    torch.testing.assert_close(d[:, 0, 0], d00)
+    torch.testing.assert_close(m[:, 0, 0], torch.linalg.cross(torch.tensor([1.0, 0, 0]), d00, dim=0))
+
+
+def test_canonical_camera_look_at_and_gradients():
+    cam = CanonicalCamera.look_at((0.0, -1.0, 1.0), (0.0, 0.0, 0.0), fov_deg=90.0, image_size=(100, 200), learnable=True)
+    torch.testing.assert_close(cam.K, torch.tensor([[50.0, 0, 100], [0, 50.0, 50], [0, 0, 1]]))
+    torch.testing.assert_close(camera_centers(cam.T_world_cam), torch.tensor([0.0, -1.0, 1.0]))
+    (cam.K.sum() + cam.T_world_cam.sum()).backward()
+    assert cam.delta.grad is not None and cam.log_f.grad is not None
+    ortho = CanonicalCamera.orthographic_look_at((0, 0, 2.0), (0, 0, 0), up=(0, 1, 0), extent=0.5, image_size=(50, 100))
+    torch.testing.assert_close(ortho.K, torch.tensor([[100.0, 0, 50], [0, 100.0, 25], [0, 0, 1]]))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(eye=(0, 0, 1), target=(0, 0, 1)), "eye and target"),
+        (dict(eye=(0, 0, 1), target=(0, 0, 0), fov_deg=0.0), "fov_deg"),
+        (dict(eye=(0, 0), target=(0, 0, 0)), "eye"),
+        (dict(eye=(0, -1, 1), target=(0, 0, 0), image_size=(0, 10)), "image_size"),
+        (dict(eye=(0, -1, 1), target=(0, 0, float("nan"))), "target"),
+    ],
+)
+def test_canonical_camera_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        CanonicalCamera.look_at(**kwargs)

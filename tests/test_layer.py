@@ -1,0 +1,200 @@
+"""ARGUS end to end on the analytic tabletop, whose canonical view is known exactly."""
+
+import pytest
+import torch
+from torch import nn
+
+import argus
+from argus.reconstruction import DepthReconstruction
+from argus.synthetic import TabletopScene, intrinsics_from_fov, orbit_camera
+
+H, W = 120, 160
+CANON = (64, 64)
+
+
+@pytest.fixture(scope="module")
+def views():
+    scene = TabletopScene()
+    K = intrinsics_from_fov(55.0, (H, W)).expand(1, 2, 3, 3).contiguous()
+    T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])[None]
+    rgb, depth = scene.render(K[0], T[0], (H, W))  # [V, 3, H, W], [V, H, W]
+    cam = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=CANON)
+    # Ground truth: the scene ray-cast at 4x4 samples per canonical pixel, box-filtered (the
+    # splat's footprint also averages over about a pixel, so point samples would alias).
+    cam4 = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=(CANON[0] * 4, CANON[1] * 4))
+    gt_rgb, gt_depth = scene.render(cam4.K, cam4.T_world_cam, cam4.image_size)
+    gt_rgb = torch.nn.functional.avg_pool2d(gt_rgb[None], 4)[0]
+    gt_hit = torch.nn.functional.avg_pool2d((gt_depth > 0).float()[None, None], 4)[0, 0] == 1
+    return dict(rgb=rgb, depth=depth, K=K, T=T, cam=cam, gt_rgb=gt_rgb, gt_hit=gt_hit)
+
+
+def psnr_and_coverage(out, views):
+    covered = (out.mask[0, 0] > 0.5) & views["gt_hit"]
+    coverage = covered.float().sum() / views["gt_hit"].float().sum()
+    mse = (out.image[0] - views["gt_rgb"]).square().mean(0)[covered].mean()
+    return float(-10 * torch.log10(mse)), float(coverage)
+
+
+@pytest.mark.parametrize(
+    "rec, mode",
+    [
+        (DepthReconstruction(), "pair"),
+        (DepthReconstruction(emulate_model_frame=True, scale=0.37), "pair"),
+        (DepthReconstruction(emulate_model_frame=True, scale=3.1), "known_poses"),
+    ],
+)
+def test_canonical_render_matches_the_analytic_view(views, rec, mode):
+    layer = argus.ARGUS(reconstruction=rec, canonical=views["cam"], align_mode=mode)
+    out = layer(views["rgb"][None], views["K"], views["T"], depth=views["depth"][None])
+    assert out.image.shape == (1, 3, *CANON) and out.mask.shape == out.depth.shape == (1, 1, *CANON)
+    N = 2 * H * W
+    assert out.points.shape == (1, N, 3) and out.point_mask.shape == (1, N)
+    psnr, coverage = psnr_and_coverage(out, views)
+    assert coverage > 0.97, coverage
+    assert psnr > 21.5, psnr
+    # The aligned cloud lies on the table or the objects: z in [0, 0.17] m, inside the table.
+    p = out.points[out.point_mask]
+    assert float(p[:, 2].min()) > -1e-4 and float(p[:, 2].max()) < 0.17
+    torch.testing.assert_close(out.cloud.scale, torch.tensor([1.0 / rec.scale]), rtol=1e-5, atol=0)
+
+
+def test_emulated_and_metric_paths_agree(views):
+    args = (views["rgb"][None], views["K"], views["T"])
+    ref = argus.ARGUS(DepthReconstruction(), views["cam"])(*args, depth=views["depth"][None])
+    emu = argus.ARGUS(DepthReconstruction(emulate_model_frame=True, scale=0.37), views["cam"])(*args, depth=views["depth"][None])
+    m = ref.point_mask
+    assert bool((m == emu.point_mask).all())
+    torch.testing.assert_close(emu.points[m], ref.points[m], atol=1e-5, rtol=0)
+    torch.testing.assert_close(emu.image, ref.image, atol=1e-3, rtol=0)
+
+
+def test_pose_noise_degrades_pair_mode_more_than_known_poses(views):
+    args = (views["rgb"][None], views["K"], views["T"])
+    noisy = DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=2.0, pose_noise_m=0.01)
+    pair = argus.ARGUS(noisy, views["cam"], align_mode="pair")(*args, depth=views["depth"][None])
+    known = argus.ARGUS(noisy, views["cam"], align_mode="known_poses")(*args, depth=views["depth"][None])
+    assert psnr_and_coverage(known, views)[0] > psnr_and_coverage(pair, views)[0] + 1.0
+
+
+def test_uint8_images_are_accepted(views):
+    layer = argus.ARGUS(DepthReconstruction(), views["cam"])
+    u8 = (views["rgb"][None].permute(0, 1, 3, 4, 2) * 255).round().to(torch.uint8)
+    out = layer(u8, views["K"], views["T"], depth=views["depth"][None])
+    assert psnr_and_coverage(out, views)[0] > 21.5
+
+
+def test_feature_encoder_trains_end_to_end_through_the_renderer(views):
+    # Target: a fixed colour transform of the canonical view; the encoder (from the input views)
+    # can only reach it through the renderer, so a falling loss shows gradients flow end to end.
+    torch.manual_seed(0)
+    enc = nn.Sequential(nn.Conv2d(3, 16, 1), nn.ReLU(), nn.Conv2d(16, 4, 1))
+    mix = torch.randn(4, 3)
+    cam = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=(32, 32), learnable=True)
+    layer = argus.ARGUS(DepthReconstruction(stride=2), cam, feature_encoder=enc)
+    args = (views["rgb"][None], views["K"], views["T"])
+    out = layer(*args, depth=views["depth"][None])
+    assert out.features.shape == (1, 4, 32, 32) and out.image.shape == (1, 3, 32, 32)
+    target = torch.einsum("cd,bdhw->bchw", mix, out.image.detach())
+    opt = torch.optim.Adam(enc.parameters(), lr=3e-2)
+    losses = []
+    for _ in range(40):
+        out = layer(*args, depth=views["depth"][None])
+        loss = (out.features - target).square().mul(out.mask.detach()).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.1 * losses[0], losses
+    assert cam.delta.grad is not None and all(p.grad is None for p in layer.reconstruction.parameters())
+    assert not layer.reconstruction.training
+    layer.train()
+    assert not layer.reconstruction.training  # stays frozen
+
+
+def test_all_points_filtered_renders_background(views):
+    layer = argus.ARGUS(DepthReconstruction(), views["cam"], workspace=[[5, 5, 5], [6, 6, 6]], background=(0.1, 0.2, 0.3))
+    out = layer(views["rgb"][None], views["K"], views["T"], depth=views["depth"][None])
+    assert not bool(out.point_mask.any())
+    assert float(out.mask.max()) == 0.0 and float(out.depth.max()) == 0.0
+    torch.testing.assert_close(out.image[0, :, 0, 0], torch.tensor([0.1, 0.2, 0.3]))
+
+
+def _args(views):
+    return dict(images=views["rgb"][None].clone(), intrinsics=views["K"].clone(), extrinsics=views["T"].clone(), depth=views["depth"][None].clone())
+
+
+def _bad_cases():
+    def rank(a):
+        a["images"] = a["images"][0]
+
+    def views3(a):
+        a["extrinsics"] = torch.cat([a["extrinsics"], a["extrinsics"][:, :1]], 1)
+
+    def nan(a):
+        a["images"][0, 0, 0, 0, 0] = float("nan")
+
+    def range_(a):
+        a["images"] = a["images"] * 2
+
+    def not_rigid(a):
+        a["extrinsics"][0, 1, :3, :3] *= 1.1
+
+    def singular(a):
+        a["intrinsics"][0, 0] = 0
+
+    def same_centre(a):
+        a["extrinsics"][0, 1, :3, 3] = a["extrinsics"][0, 0, :3, 3]
+
+    def depth_shape(a):
+        a["depth"] = a["depth"][..., :-1]
+
+    def no_depth(a):
+        a["depth"] = None
+
+    def device(a):
+        a["intrinsics"] = a["intrinsics"].to("meta")
+
+    def nonfinite_K(a):
+        a["intrinsics"][0, 0, 0, 2] = float("inf")
+
+    return [
+        (rank, "images must be \\[B, V, 3, H, W\\]"), (views3, "extrinsics must be \\[B, V, 4, 4\\]"),
+        (nan, "images must be finite"), (range_, "images must be in \\[0, 1\\]"),
+        (not_rigid, "extrinsics must be rigid"), (singular, "intrinsics"), (same_centre, "camera centres coincide"),
+        (depth_shape, "depth must be"), (no_depth, "depth must be given"), (device, "same device"),
+        (nonfinite_K, "intrinsics must be finite"),
+    ]
+
+
+@pytest.mark.parametrize("mutate, match", _bad_cases(), ids=lambda x: getattr(x, "__name__", ""))
+def test_bad_input(views, mutate, match):
+    layer = argus.ARGUS(DepthReconstruction(emulate_model_frame=True, scale=0.5), views["cam"])
+    a = _args(views)
+    mutate(a)
+    with pytest.raises(ValueError, match=match):
+        layer(**a)
+
+
+def test_zero_predicted_baseline_is_rejected(views):
+    class Collapsed(DepthReconstruction):
+        def reconstruct(self, *a):
+            out = super().reconstruct(*a)
+            out.T_model_cam[:, :, :3, 3] = 0  # every predicted camera at the origin
+            return out
+
+    layer = argus.ARGUS(Collapsed(emulate_model_frame=True), views["cam"])
+    with pytest.raises(ValueError, match="predicted baseline"):
+        layer(**_args(views))
+
+
+def test_bad_constructor_arguments(views):
+    with pytest.raises(ValueError, match="reconstruction"):
+        argus.ARGUS(reconstruction=nn.Identity(), canonical=views["cam"])
+    with pytest.raises(ValueError, match="canonical"):
+        argus.ARGUS(reconstruction=DepthReconstruction(), canonical=None)
+    with pytest.raises(ValueError, match="align_mode"):
+        argus.ARGUS(DepthReconstruction(), views["cam"], align_mode="icp")
+    with pytest.raises(ValueError, match="workspace"):
+        argus.ARGUS(DepthReconstruction(), views["cam"], workspace=[[1, 1, 1], [0, 0, 0]])
+    with pytest.raises(ValueError, match="scale"):
+        DepthReconstruction(scale=0.0)
