@@ -2,7 +2,7 @@
 
 Two RGB-D views from cameras 120 degrees apart go through the layer; each case writes one PNG
 (input views | canonical render | analytic ground truth | error) and prints PSNR on covered
-pixels and the coverage of the ground truth's visible surface.
+pixels and the coverage of the canonical pixels whose surface some input view observes.
 
     python -m argus.demo --out outputs/demo
 """
@@ -21,7 +21,7 @@ from PIL import Image, ImageDraw
 
 import argus
 from argus.reconstruction import DepthReconstruction
-from argus.synthetic import TabletopScene, intrinsics_from_fov, orbit_camera
+from argus.synthetic import TabletopScene, canonical_ground_truth, intrinsics_from_fov, orbit_camera, psnr_coverage
 
 VIEW_SIZE = (392, 518)  # H, W: VGGT's input size for 4:3 images
 CANON_SIZE = (224, 224)
@@ -41,23 +41,6 @@ def make_views(scene: TabletopScene) -> dict[str, torch.Tensor]:
     T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])
     rgb, depth = scene.render(K, T, VIEW_SIZE)
     return dict(images=rgb[None], intrinsics=K[None], extrinsics=T[None], depth=depth[None])
-
-
-def ground_truth(scene: TabletopScene, supersample: int = 4) -> tuple[torch.Tensor, torch.Tensor]:
-    """Canonical RGB, box-filtered from ``supersample``^2 ray-cast samples per pixel, and the
-    mask of pixels fully on the scene."""
-    big = (CANON_SIZE[0] * supersample, CANON_SIZE[1] * supersample)
-    cam = argus.CanonicalCamera.look_at(CANON_EYE, CANON_TARGET, fov_deg=50.0, image_size=big)
-    rgb, depth = scene.render(cam.K, cam.T_world_cam, big)
-    hit = F.avg_pool2d((depth > 0).float()[None, None], supersample)[0, 0] == 1
-    return F.avg_pool2d(rgb[None], supersample)[0], hit
-
-
-def score(out: argus.ARGUSOutput, gt_rgb: torch.Tensor, gt_hit: torch.Tensor) -> tuple[float, float]:
-    """PSNR (dB) on pixels both covered by the render (alpha > 0.5) and by the scene; coverage."""
-    covered = (out.mask[0, 0] > 0.5) & gt_hit
-    mse = (out.image[0] - gt_rgb).square().mean(0)[covered].mean()
-    return float(-10 * torch.log10(mse)), float(covered.sum() / gt_hit.sum())
 
 
 def to_pil(img: torch.Tensor, size: tuple[int, int] | None = None) -> Image.Image:
@@ -95,8 +78,10 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
 
     scene = TabletopScene()
     views = {k: v.to(dev) for k, v in make_views(scene).items()}
-    gt_rgb, gt_hit = (x.to(dev) for x in ground_truth(scene))
     cam = argus.CanonicalCamera.look_at(CANON_EYE, CANON_TARGET, fov_deg=50.0, image_size=CANON_SIZE).to(dev)
+    gt_rgb, observable = canonical_ground_truth(
+        scene, cam.K, cam.T_world_cam, CANON_SIZE, views["intrinsics"][0], views["extrinsics"][0], views["depth"][0]
+    )
     print(f"views: 2 x {VIEW_SIZE[1]}x{VIEW_SIZE[0]} RGB-D ({2 * VIEW_SIZE[0] * VIEW_SIZE[1]:,} points) -> canonical {CANON_SIZE[1]}x{CANON_SIZE[0]} on {dev}")
     results = {}
     for name, (rec, mode) in CASES.items():
@@ -107,7 +92,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
         if dev.type == "cuda":
             torch.cuda.synchronize()
         dt = time.perf_counter() - t0
-        psnr, cov = score(out, gt_rgb, gt_hit)
+        psnr, cov = psnr_coverage(out.image[0], out.mask[0], gt_rgb, observable)
         results[name] = dict(psnr_db=round(psnr, 2), coverage=round(cov, 4), scale=round(float(out.cloud.scale[0]), 4), seconds=round(dt, 3))
         title = f"{name} (align={mode}): PSNR {psnr:.2f} dB on covered pixels, coverage {cov:.1%}, scale s={float(out.cloud.scale[0]):.4f}"
         panel(views["images"][0], out.image[0], gt_rgb, title).save(args.out / f"{name}.png")

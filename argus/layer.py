@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+from torch.profiler import record_function
 
 from argus.align import AlignedCloud, AlignMode, align_to_world
 from argus.camera import CanonicalCamera
@@ -143,24 +144,30 @@ class ARGUS(nn.Module):
             extrinsics: ``[B, V, 4, 4]`` ``T_world_cam`` (robot base frame, OpenCV axes).
             depth: ``[B, V, H, W]`` metres, for backends that need it.
         """
-        images, intrinsics, extrinsics, depth = validate_views(images, intrinsics, extrinsics, depth)
-        if self.reconstruction.needs_depth and depth is None:
-            raise ValueError(f"depth must be given for {type(self.reconstruction).__name__} ([B, V, H, W] metres); got None")
-        rec = self.reconstruction(images, intrinsics, extrinsics, depth)
+        # record_function labels let benchmarks/render.py attribute time to each stage.
+        with record_function("argus.validate"):
+            images, intrinsics, extrinsics, depth = validate_views(images, intrinsics, extrinsics, depth)
+            if self.reconstruction.needs_depth and depth is None:
+                raise ValueError(f"depth must be given for {type(self.reconstruction).__name__} ([B, V, H, W] metres); got None")
+        with record_function("argus.reconstruct"):
+            rec = self.reconstruction(images, intrinsics, extrinsics, depth)
         if self.feature_encoder is not None:
-            B, V, h, w, _ = rec.points.shape
-            f = self.feature_encoder(images.flatten(0, 1))
-            f = F.interpolate(f, size=(h, w), mode="bilinear", align_corners=False)
-            rec.features = f.unflatten(0, (B, V)).permute(0, 1, 3, 4, 2)
-        cloud = align_to_world(rec, extrinsics, self.align_mode, self.conf_percentile, self.conf_threshold, self.workspace)
-        B = cloud.points.shape[0]
-        K, T = self.canonical.batch(B)
-        feats = cloud.colors if cloud.features is None else torch.cat([cloud.colors, cloud.features], dim=-1)
-        bg = self.background if cloud.features is None else F.pad(self.background, (0, cloud.features.shape[-1]))
-        rendered, alpha, zbuf = splat(
-            cloud.points, feats.to(cloud.points.dtype), K.to(cloud.points), T.to(cloud.points), self.canonical.image_size,
-            valid=cloud.mask, background=bg, orthographic=self.canonical.orthographic, **self.render_kwargs,
-        )
+            with record_function("argus.encode"):
+                B, V, h, w, _ = rec.points.shape
+                f = self.feature_encoder(images.flatten(0, 1))
+                f = F.interpolate(f, size=(h, w), mode="bilinear", align_corners=False)
+                rec.features = f.unflatten(0, (B, V)).permute(0, 1, 3, 4, 2)
+        with record_function("argus.align"):
+            cloud = align_to_world(rec, extrinsics, self.align_mode, self.conf_percentile, self.conf_threshold, self.workspace)
+        with record_function("argus.render"):
+            B = cloud.points.shape[0]
+            K, T = self.canonical.batch(B)
+            feats = cloud.colors if cloud.features is None else torch.cat([cloud.colors, cloud.features], dim=-1)
+            bg = self.background if cloud.features is None else F.pad(self.background, (0, cloud.features.shape[-1]))
+            rendered, alpha, zbuf = splat(
+                cloud.points, feats.to(cloud.points.dtype), K.to(cloud.points), T.to(cloud.points), self.canonical.image_size,
+                valid=cloud.mask, background=bg, orthographic=self.canonical.orthographic, **self.render_kwargs,
+            )
         return ARGUSOutput(
             image=rendered[:, :3], mask=alpha, depth=zbuf, points=cloud.points, point_mask=cloud.mask,
             colors=cloud.colors, features=rendered[:, 3:] if cloud.features is not None else None,

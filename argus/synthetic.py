@@ -1,7 +1,8 @@
 """An analytic tabletop: exact RGB-D from any camera by ray casting, for tests and the demo.
 
 Geometry (metres, world = robot base frame, z up): a table top (rectangle at z = 0) with a
-checkerboard, axis-aligned boxes with striped faces and a sphere with latitude bands. Colours
+checkerboard, axis-aligned boxes with striped faces, a sphere with latitude bands, and a tiled
+floor 0.75 m below so that every downward ray hits something. Colours
 are view-independent (no lighting), so a canonical render can be compared with the ground truth
 pixel for pixel. Everything is batched over cameras; no loops over pixels.
 """
@@ -52,6 +53,7 @@ class TabletopScene:
 
     table_half: tuple[float, float] = (0.5, 0.35)
     checker: float = 0.05
+    floor_z: float | None = -0.75  # an infinite floor under the table (None: empty background)
     boxes: list[Box] = field(default_factory=_default_boxes)
     spheres: list[Sphere] = field(default_factory=_default_spheres)
 
@@ -83,6 +85,13 @@ class TabletopScene:
         parity = (torch.floor(p[..., 0] / self.checker) + torch.floor(p[..., 1] / self.checker)).remainder(2)
         light, dark = torch.tensor([0.80, 0.72, 0.60], dtype=dt, device=dev), torch.tensor([0.45, 0.33, 0.25], dtype=dt, device=dev)
         cols.append(torch.where(parity[..., None] > 0.5, light, dark))
+
+        if self.floor_z is not None:
+            t = torch.where(d[..., 2] < 0, (self.floor_z - o[..., 2]) / d[..., 2], inf)
+            ts.append(torch.where(t > 0, t, inf))
+            p = o + t[..., None] * d
+            tiles = (torch.floor(p[..., 0] / 0.25) + torch.floor(p[..., 1] / 0.25)).remainder(2)
+            cols.append(torch.where(tiles[..., None] > 0.5, torch.tensor([0.55, 0.58, 0.62], dtype=dt, device=dev), torch.tensor([0.35, 0.38, 0.45], dtype=dt, device=dev)))
 
         for box in self.boxes:
             c = torch.tensor(box.center, dtype=dt, device=dev)
@@ -137,3 +146,50 @@ def orbit_camera(
     tgt = torch.tensor(target, dtype=torch.float64)
     eye = tgt + distance * torch.tensor([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)], dtype=torch.float64)
     return look_at(eye, tgt, torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)).float()
+
+
+def canonical_ground_truth(
+    scene: TabletopScene,
+    K: Tensor,
+    T_world_cam: Tensor,
+    image_size: tuple[int, int],
+    view_K: Tensor,
+    view_T: Tensor,
+    view_depth: Tensor,
+    supersample: int = 4,
+    tol: float = 0.01,
+) -> tuple[Tensor, Tensor]:
+    """The exact canonical view and the pixels an ideal reconstruction from the views can cover.
+
+    Args:
+        K, T_world_cam: ``[3, 3]``, ``[4, 4]`` canonical camera (for ``image_size``).
+        view_K, view_T, view_depth: ``[V, 3, 3]``, ``[V, 4, 4]``, ``[V, H, W]`` the input views.
+        supersample: rays per pixel side; the colour is their box-filtered mean.
+        tol: relative depth tolerance of the visibility test.
+    Returns:
+        rgb ``[3, h, w]`` and ``observable [h, w]`` bool: every sub-sample of the pixel hits the
+        scene at a surface point that at least one input view sees (not occluded there).
+    """
+    h, w = image_size
+    s = supersample
+    Ks = torch.diag(torch.tensor([s, s, 1.0], dtype=K.dtype, device=K.device)) @ K  # pixel centres scale with the grid
+    rgb, depth = scene.render(Ks, T_world_cam, (h * s, w * s))
+    from argus.geometry import invert_rigid, project_points, transform_points, unproject_depth
+
+    P = transform_points(T_world_cam, unproject_depth(depth, Ks).reshape(-1, 3))  # [P, 3]
+    uv, z = project_points(transform_points(invert_rigid(view_T), P.expand(view_T.shape[0], -1, -1)), view_K)  # [V, P, *]
+    H, W = view_depth.shape[-2:]
+    iu, iv = uv[..., 0].floor().long(), uv[..., 1].floor().long()
+    inside = (iu >= 0) & (iu < W) & (iv >= 0) & (iv < H) & (z > 0)
+    d = torch.gather(view_depth.reshape(view_depth.shape[0], -1), 1, (iv.clamp(0, H - 1) * W + iu.clamp(0, W - 1)))
+    seen = (inside & ((d - z).abs() < tol * z)).any(0).view(h * s, w * s) & (depth > 0)
+    observable = F.avg_pool2d(seen.float()[None, None], s)[0, 0] == 1
+    return F.avg_pool2d(rgb[None], s)[0], observable
+
+
+def psnr_coverage(image: Tensor, mask: Tensor, gt_rgb: Tensor, observable: Tensor, threshold: float = 0.5) -> tuple[float, float]:
+    """PSNR (dB) on observable pixels the render covers (alpha > threshold), and the covered
+    fraction of observable pixels. ``image [3, h, w]``, ``mask [1, h, w]``."""
+    covered = (mask[0] > threshold) & observable
+    mse = (image - gt_rgb).square().mean(0)[covered].mean()
+    return float(-10 * torch.log10(mse)), float(covered.sum() / observable.sum().clamp(min=1))

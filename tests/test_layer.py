@@ -6,7 +6,7 @@ from torch import nn
 
 import argus
 from argus.reconstruction import DepthReconstruction
-from argus.synthetic import TabletopScene, intrinsics_from_fov, orbit_camera
+from argus.synthetic import TabletopScene, canonical_ground_truth, intrinsics_from_fov, orbit_camera, psnr_coverage
 
 H, W = 120, 160
 CANON = (64, 64)
@@ -19,20 +19,14 @@ def views():
     T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])[None]
     rgb, depth = scene.render(K[0], T[0], (H, W))  # [V, 3, H, W], [V, H, W]
     cam = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=CANON)
-    # Ground truth: the scene ray-cast at 4x4 samples per canonical pixel, box-filtered (the
-    # splat's footprint also averages over about a pixel, so point samples would alias).
-    cam4 = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=(CANON[0] * 4, CANON[1] * 4))
-    gt_rgb, gt_depth = scene.render(cam4.K, cam4.T_world_cam, cam4.image_size)
-    gt_rgb = torch.nn.functional.avg_pool2d(gt_rgb[None], 4)[0]
-    gt_hit = torch.nn.functional.avg_pool2d((gt_depth > 0).float()[None, None], 4)[0, 0] == 1
-    return dict(rgb=rgb, depth=depth, K=K, T=T, cam=cam, gt_rgb=gt_rgb, gt_hit=gt_hit)
+    # Ground truth: 4x4 ray-cast samples per pixel, box-filtered (the splat's footprint averages
+    # too), and the pixels whose surface some input view observes (the floor under the table is not).
+    gt_rgb, observable = canonical_ground_truth(scene, cam.K, cam.T_world_cam, CANON, K[0], T[0], depth)
+    return dict(rgb=rgb, depth=depth, K=K, T=T, cam=cam, gt_rgb=gt_rgb, observable=observable)
 
 
 def psnr_and_coverage(out, views):
-    covered = (out.mask[0, 0] > 0.5) & views["gt_hit"]
-    coverage = covered.float().sum() / views["gt_hit"].float().sum()
-    mse = (out.image[0] - views["gt_rgb"]).square().mean(0)[covered].mean()
-    return float(-10 * torch.log10(mse)), float(coverage)
+    return psnr_coverage(out.image[0], out.mask[0], views["gt_rgb"], views["observable"])
 
 
 @pytest.mark.parametrize(
@@ -52,9 +46,10 @@ def test_canonical_render_matches_the_analytic_view(views, rec, mode):
     psnr, coverage = psnr_and_coverage(out, views)
     assert coverage > 0.97, coverage
     assert psnr > 21.5, psnr
-    # The aligned cloud lies on the table or the objects: z in [0, 0.17] m, inside the table.
+    # The aligned cloud lies on the floor, the table or the objects.
     p = out.points[out.point_mask]
-    assert float(p[:, 2].min()) > -1e-4 and float(p[:, 2].max()) < 0.17
+    on_floor = (p[:, 2] + 0.75).abs() < 1e-4
+    assert bool((on_floor | ((p[:, 2] > -1e-4) & (p[:, 2] < 0.17))).all())
     torch.testing.assert_close(out.cloud.scale, torch.tensor([1.0 / rec.scale]), rtol=1e-5, atol=0)
 
 
