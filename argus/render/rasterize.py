@@ -68,23 +68,27 @@ def rasterize_points(
     """
     B, N = z.shape
     H, W = image_size
-    r = torch.as_tensor(radius, dtype=uv.dtype, device=uv.device).expand(B, N)
-    r_max = float(r.detach().max()) if r.numel() else 0.0
+    per_point = isinstance(radius, Tensor) and radius.numel() > 1
+    r_max = (float(radius.detach().max()) if radius.numel() else 0.0) if per_point else float(radius)
     taps = int(math.floor(2 * r_max)) + 1
-    u, v = uv[..., 0], uv[..., 1]
     # Cull before expanding: behind the camera, outside the image by more than the footprint.
-    keep = valid & (z > near) & torch.isfinite(uv).all(-1) & (u > -r) & (u < W + r) & (v > -r) & (v < H + r)
+    size = uv.new_tensor([W, H])
+    keep = valid & (z > near) & ((uv > -r_max) & (uv < size + r_max)).all(-1)
     flat = keep.view(-1).nonzero().squeeze(1)  # index into B * N
     b = flat // N
-    u, v, r, zk = u.reshape(-1)[flat], v.reshape(-1)[flat], r.reshape(-1)[flat], z.reshape(-1)[flat]
+    uvz = torch.cat([uv, z[..., None]], -1).view(-1, 3)[flat]  # one gather for u, v, z
+    u, v, zk = uvz.unbind(-1)
+    r = radius.expand(B, N).reshape(-1)[flat] if per_point else torch.full_like(u, r_max)
     offs = torch.arange(taps, device=uv.device)
-    inv_r2 = 1.0 / r.square()
+    inv_r2 = r.square().reciprocal()[:, None]
+    r0 = r.detach()[:, None] + 0.5
 
     def axis(c: Tensor, size: int) -> tuple[Tensor, Tensor]:
         # Leftmost pixel whose centre can be within r: ceil(c - r - 0.5); then T taps from there.
-        p = torch.ceil(c.detach() - r.detach() - 0.5).long()[:, None] + offs  # [M0, T]
-        k = (1 - (p + 0.5 - c[:, None]).square() * inv_r2[:, None]).clamp(min=0).square()
-        return p, torch.where((p >= 0) & (p < size), k, torch.zeros_like(k))
+        c = c[:, None]
+        p = torch.ceil(c.detach() - r0) + offs  # [M0, T], float (exact for image-sized integers)
+        k = (1 - (p + 0.5 - c).square() * inv_r2).clamp(min=0).square()
+        return p.long(), torch.where((p >= 0) & (p < size), k, 0.0)
 
     px, ku = axis(u, W)
     py, kv = axis(v, H)
