@@ -7,9 +7,18 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test test-slow test-all bench clean
+.PHONY: install sysdeps demo test test-slow test-all bench bench-vggt clean
 
-$(STAMP): pyproject.toml
+# MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs).
+SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
+sysdeps:
+	@ldconfig -p | grep -q 'libEGL_mesa\|libEGL_nvidia' || { \
+	  if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
+	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(SYSDEPS); } \
+	      || echo "warning: could not install $(SYSDEPS); MuJoCo rendering will fail"; \
+	  else echo "warning: MuJoCo's headless rendering needs EGL: sudo apt-get install $(SYSDEPS)"; fi; }
+
+$(STAMP): pyproject.toml | sysdeps
 	@if [ -z "$(PYTHON312)" ]; then echo "error: python3.12 not found (install Python 3.12 or set PYTHON312=/path/to/python3.12)"; exit 1; fi
 	@test -x $(PY) || $(PYTHON312) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
@@ -34,6 +43,9 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/render.py
+
+bench-vggt: $(STAMP)
+	$(PY) benchmarks/vggt.py
 
 clean:
 	rm -rf outputs .pytest_cache

@@ -19,7 +19,7 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from argus.geometry import camera_centers, invert_rigid, transform_points, umeyama, unproject_depth
+from argus.geometry import camera_centers, make_pose, transform_points, umeyama, unproject_depth
 from argus.reconstruction.base import ReconstructionOutput
 
 __all__ = ["AlignedCloud", "metric_scale", "pair_transform", "umeyama_transform", "align_to_world", "AlignMode"]
@@ -98,11 +98,7 @@ def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tens
 
 
 def _similarity(s: Tensor, R: Tensor, t: Tensor) -> Tensor:
-    M = torch.zeros(*R.shape[:-2], 4, 4, dtype=R.dtype, device=R.device)
-    M[..., :3, :3] = s[..., None, None] * R
-    M[..., :3, 3] = t
-    M[..., 3, 3] = 1
-    return M
+    return make_pose(s[..., None, None] * R, t)
 
 
 def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -120,15 +116,27 @@ def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Te
 
 
 def umeyama_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor]:
-    """Sim(3) least-squares fit of all predicted to all known camera centres (needs V >= 3
-    centres that are not collinear). Returns ``T_world_model [B, 4, 4]`` and ``s [B]``."""
+    """Sim(3) least-squares fit of all predicted to all known camera poses (V >= 3).
+
+    Each camera contributes its centre and three points along its axes, ``c + L R e_k``, with L
+    the mean spread of the centres in that frame (so the points correspond under any similarity):
+    the orientations then fix the rotation even when the centres are collinear.
+    Returns ``T_world_model [B, 4, 4]`` and ``s [B]``.
+    """
     V = T_world_cam.shape[1]
     if V < 3:
         raise ValueError(f"align mode 'umeyama' needs at least 3 views; got V={V} (use mode='pair')")
-    src, dst = camera_centers(T_model_cam).double(), camera_centers(T_world_cam).double()
+
+    def anchors(T: Tensor) -> Tensor:
+        c = camera_centers(T).double()  # [B, V, 3]
+        L = (c - c.mean(1, keepdim=True)).norm(dim=-1).mean(1)  # [B]
+        axes = c[:, :, None] + L[:, None, None, None] * T[..., :3, :3].double().transpose(-1, -2)  # [B, V, 3, 3]
+        return torch.cat([c, axes.flatten(1, 2)], 1), L
+
+    (src, L_src), (dst, L_dst) = anchors(T_model_cam), anchors(T_world_cam)
+    if bool((L_src < MIN_BASELINE).any()) or bool((L_dst < MIN_BASELINE).any()):
+        raise ValueError("T_model_cam / extrinsics: camera centres coincide; Umeyama needs cameras at different positions")
     s, R, t = umeyama(src, dst)
-    if bool((s <= 0).any()) or not bool(torch.isfinite(s).all()):
-        raise ValueError("T_model_cam: predicted camera centres are degenerate (coincident or collinear); Umeyama failed")
     dt = T_world_cam.dtype
     return _similarity(s, R, t).to(dt), s.to(dt)
 

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import torch
 from torch import Tensor, nn
 
 from argus.checks import check_image_size, check_intrinsics, check_rigid, check_shape
-from argus.geometry import look_at, pose_from_axis_angle
+from argus.geometry import intrinsics_from_fov, look_at, pose_from_axis_angle
 
 __all__ = ["CanonicalCamera"]
 
@@ -80,9 +79,7 @@ class CanonicalCamera(nn.Module):
         if not 0.0 < float(fov_deg) < 180.0:
             raise ValueError(f"fov_deg must be in (0, 180) degrees; got {fov_deg}")
         T = cls._pose(eye, target, up)
-        f = (h / 2) / math.tan(math.radians(fov_deg) / 2)
-        K = torch.tensor([[f, 0.0, w / 2], [0.0, f, h / 2], [0.0, 0.0, 1.0]])
-        return cls(T, K, (h, w), orthographic=False, learnable=learnable)
+        return cls(T, intrinsics_from_fov(fov_deg, (h, w)), (h, w), orthographic=False, learnable=learnable)
 
     @classmethod
     def orthographic_look_at(

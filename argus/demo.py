@@ -30,13 +30,13 @@ CANON_EYE, CANON_TARGET = (0.0, -0.9, 0.8), (0.0, 0.0, 0.05)
 CASES = {
     "depth_metric": (DepthReconstruction(), "pair"),
     "emulated_vggt_scale0.37": (DepthReconstruction(emulate_model_frame=True, scale=0.37), "pair"),
-    "emulated_vggt_noisy_pair": (DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=1.0, pose_noise_m=0.005), "pair"),
-    "emulated_vggt_noisy_known_poses": (DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=1.0, pose_noise_m=0.005), "known_poses"),
+    "emulated_vggt_noisy_pair": (DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=1.0, pose_noise_m=0.005, seed=0), "pair"),
+    "emulated_vggt_noisy_known_poses": (DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=1.0, pose_noise_m=0.005, seed=0), "known_poses"),
 }
 
 
 def make_views(scene: TabletopScene) -> dict[str, torch.Tensor]:
-    """Two RGB-D views, azimuth -60 and +60 degrees (1.5 m baseline), as a batch of one."""
+    """Two RGB-D views, azimuth -60 and +60 degrees (1.34 m baseline), as a batch of one."""
     K = intrinsics_from_fov(55.0, VIEW_SIZE).expand(2, 3, 3).contiguous()
     T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])
     rgb, depth = scene.render(K, T, VIEW_SIZE)

@@ -6,6 +6,8 @@ are at integer + 0.5 (pixel (0, 0) covers [0, 1) x [0, 1)).
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 from kornia.geometry.conversions import axis_angle_to_rotation_matrix
@@ -15,6 +17,8 @@ from torch import Tensor
 
 __all__ = [
     "pixel_grid",
+    "pixel_rays",
+    "intrinsics_from_fov",
     "transform_points",
     "invert_rigid",
     "camera_centers",
@@ -32,6 +36,19 @@ __all__ = [
 def pixel_grid(h: int, w: int, device: torch.device | None = None, dtype: torch.dtype = torch.float32) -> Tensor:
     """Pixel-centre coordinates ``[H, W, 2]`` as (u, v) = (col + 0.5, row + 0.5)."""
     return create_meshgrid(h, w, normalized_coordinates=False, device=device, dtype=dtype)[0] + 0.5
+
+
+def pixel_rays(K: Tensor, h: int, w: int) -> Tensor:
+    """Camera-frame rays ``[..., H, W, 3]`` through the pixel centres, scaled to z = 1 (skew included)."""
+    uv1 = F.pad(pixel_grid(h, w, K.device, K.dtype), (0, 1), value=1.0)  # [H, W, 3]
+    return uv1 @ torch.linalg.inv(K)[..., None, :, :].transpose(-1, -2)
+
+
+def intrinsics_from_fov(fov_deg: float, image_size: tuple[int, int], dtype: torch.dtype = torch.float32) -> Tensor:
+    """``[3, 3]`` pinhole K with vertical field of view ``fov_deg``, square pixels, centred principal point."""
+    h, w = image_size
+    f = (h / 2) / math.tan(math.radians(fov_deg) / 2)
+    return torch.tensor([[f, 0.0, w / 2], [0.0, f, h / 2], [0.0, 0.0, 1.0]], dtype=dtype)
 
 
 def transform_points(T: Tensor, points: Tensor) -> Tensor:
@@ -95,10 +112,7 @@ def unproject_depth(depth: Tensor, K: Tensor) -> Tensor:
 
     Uses pixel centres (col + 0.5, row + 0.5) and the full inverse of K (skew included).
     """
-    h, w = depth.shape[-2:]
-    uv1 = F.pad(pixel_grid(h, w, depth.device, depth.dtype), (0, 1), value=1.0)  # [H, W, 3]
-    rays = uv1 @ torch.linalg.inv(K)[..., None, :, :].transpose(-1, -2)  # [..., H, W, 3], z = 1
-    return rays * depth[..., None]
+    return pixel_rays(K.to(depth.dtype), *depth.shape[-2:]) * depth[..., None]
 
 
 def pose_from_axis_angle(axis_angle: Tensor, t: Tensor) -> Tensor:
@@ -143,9 +157,7 @@ def plucker_rays(K: Tensor, T_world_cam: Tensor, image_size: tuple[int, int]) ->
     ``K [..., 3, 3]`` and ``T_world_cam [..., 4, 4]`` share leading dims.
     """
     h, w = image_size
-    uv1 = F.pad(pixel_grid(h, w, K.device, K.dtype), (0, 1), value=1.0)
-    d_cam = uv1 @ torch.linalg.inv(K)[..., None, :, :].transpose(-1, -2)  # [..., H, W, 3]
-    d = F.normalize(d_cam @ T_world_cam[..., None, :3, :3].transpose(-1, -2), dim=-1)
+    d = F.normalize(pixel_rays(K, h, w) @ T_world_cam[..., None, :3, :3].transpose(-1, -2), dim=-1)
     o = T_world_cam[..., None, None, :3, 3].expand_as(d)
     m = torch.linalg.cross(o, d, dim=-1)
     return torch.cat([d, m], dim=-1).movedim(-1, -3)

@@ -12,6 +12,7 @@ from torch.profiler import record_function
 from argus.align import AlignedCloud, AlignMode, align_to_world
 from argus.camera import CanonicalCamera
 from argus.checks import check_finite, check_intrinsics, check_rigid, check_same_device, check_shape
+from argus.geometry import pixel_grid
 from argus.reconstruction.base import Reconstruction
 from argus.render import DEFAULT_RADIUS_PX, DEFAULT_TEMPERATURE, splat
 
@@ -73,7 +74,7 @@ def validate_views(
     check_same_device(images=images, intrinsics=intrinsics, extrinsics=extrinsics, depth=depth)
     check_intrinsics(intrinsics, "intrinsics")
     check_rigid(extrinsics, "extrinsics")
-    return images, intrinsics.to(images.dtype), extrinsics.to(images.dtype), depth
+    return images, intrinsics.to(images.dtype), extrinsics.to(images.dtype), None if depth is None else depth.to(images.dtype)
 
 
 class ARGUS(nn.Module):
@@ -87,8 +88,9 @@ class ARGUS(nn.Module):
     3. :func:`argus.render.splat`: soft z-buffer splatting from ``canonical``.
 
     Gradients flow to the canonical camera (if learnable) and to the optional ``feature_encoder``,
-    an ``nn.Module`` mapping images ``[B*V, 3, H, W]`` to features ``[B*V, C, H', W']``; its
-    output is resampled to the reconstruction grid and splatted beside RGB.
+    an ``nn.Module`` mapping images ``[B*V, 3, H, W]`` to features ``[B*V, C, H', W']`` that cover
+    the image; they are sampled at the reconstruction grid's pixels and splatted beside RGB
+    (``out.features``; ``out.image`` stays the RGB render, 3 channels more in the same pass).
 
     Args:
         reconstruction: a :class:`~argus.reconstruction.Reconstruction` backend.
@@ -136,6 +138,25 @@ class ARGUS(nn.Module):
         self.register_buffer("background", torch.as_tensor(background, dtype=torch.float32).expand(3).clone(), persistent=False)
         self.feature_encoder = feature_encoder
 
+    def _features_on_grid(self, images: Tensor, K_in: Tensor, K_out: Tensor | None, grid: tuple[int, int]) -> Tensor:
+        """Encode each view and sample its features at the reconstruction grid's pixel centres.
+
+        The backend's grid (strided, cropped, padded or resized) relates to the input image through
+        its updated intrinsics: input pixel = ``K_in K_out^-1`` output pixel, exactly.
+        Returns ``[B, V, h, w, C]``.
+        """
+        B, V, _, H, W = images.shape
+        h, w = grid
+        f = self.feature_encoder(images.flatten(0, 1))  # [B*V, C, H', W'] covering the input image
+        if K_out is None:
+            K_out = K_in
+        M = (K_in @ torch.linalg.inv(K_out)).flatten(0, 1)  # [B*V, 3, 3]
+        uv1 = F.pad(pixel_grid(h, w, images.device, images.dtype), (0, 1), value=1.0)  # [h, w, 3]
+        uv = (uv1.view(1, -1, 3) @ M.transpose(-1, -2))[..., :2]  # input-pixel coordinates
+        g = (uv / uv.new_tensor([W, H]) * 2 - 1).view(B * V, h, w, 2)  # align_corners=False convention
+        f = F.grid_sample(f, g.to(f.dtype), mode="bilinear", padding_mode="border", align_corners=False)
+        return f.unflatten(0, (B, V)).permute(0, 1, 3, 4, 2)
+
     def forward(self, images: Tensor, intrinsics: Tensor, extrinsics: Tensor, depth: Tensor | None = None) -> ARGUSOutput:
         """
         Args:
@@ -153,10 +174,7 @@ class ARGUS(nn.Module):
             rec = self.reconstruction(images, intrinsics, extrinsics, depth)
         if self.feature_encoder is not None:
             with record_function("argus.encode"):
-                B, V, h, w, _ = rec.points.shape
-                f = self.feature_encoder(images.flatten(0, 1))
-                f = F.interpolate(f, size=(h, w), mode="bilinear", align_corners=False)
-                rec.features = f.unflatten(0, (B, V)).permute(0, 1, 3, 4, 2)
+                rec.features = self._features_on_grid(images, intrinsics, rec.intrinsics, rec.points.shape[2:4])
         with record_function("argus.align"):
             cloud = align_to_world(rec, extrinsics, self.align_mode, self.conf_percentile, self.conf_threshold, self.workspace)
         with record_function("argus.render"):

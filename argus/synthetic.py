@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from argus.geometry import look_at, pixel_grid
+from argus.geometry import intrinsics_from_fov, invert_rigid, look_at, pixel_rays, project_points, transform_points, unproject_depth
 
 __all__ = ["Box", "Sphere", "TabletopScene", "orbit_camera", "intrinsics_from_fov"]
 
@@ -69,9 +69,8 @@ class TabletopScene:
         """
         H, W = image_size
         dt, dev = K.dtype, K.device
-        uv1 = F.pad(pixel_grid(H, W, dev, dt), (0, 1), value=1.0).reshape(-1, 3)  # [P, 3]
         # Rays with unit z in the camera: the hit parameter t is then the z-depth itself.
-        d_cam = uv1 @ torch.linalg.inv(K).transpose(-1, -2)  # [..., P, 3]
+        d_cam = pixel_rays(K, H, W).flatten(-3, -2)  # [..., P, 3]
         d = d_cam @ T_world_cam[..., :3, :3].transpose(-1, -2)
         o = T_world_cam[..., None, :3, 3].expand_as(d)
         inf = torch.tensor(float("inf"), dtype=dt, device=dev)
@@ -130,13 +129,6 @@ class TabletopScene:
         return rgb.transpose(-1, -2).reshape(*lead, 3, H, W), depth.reshape(*lead, H, W)
 
 
-def intrinsics_from_fov(fov_deg: float, image_size: tuple[int, int], dtype: torch.dtype = torch.float32) -> Tensor:
-    """``[3, 3]`` pinhole K with vertical field of view ``fov_deg``, square pixels, centred."""
-    H, W = image_size
-    f = (H / 2) / math.tan(math.radians(fov_deg) / 2)
-    return torch.tensor([[f, 0, W / 2], [0, f, H / 2], [0, 0, 1]], dtype=dtype)
-
-
 def orbit_camera(
     azimuth_deg: float, elevation_deg: float, distance: float, target: tuple[float, float, float] = (0.0, 0.0, 0.05)
 ) -> Tensor:
@@ -174,8 +166,6 @@ def canonical_ground_truth(
     s = supersample
     Ks = torch.diag(torch.tensor([s, s, 1.0], dtype=K.dtype, device=K.device)) @ K  # pixel centres scale with the grid
     rgb, depth = scene.render(Ks, T_world_cam, (h * s, w * s))
-    from argus.geometry import invert_rigid, project_points, transform_points, unproject_depth
-
     P = transform_points(T_world_cam, unproject_depth(depth, Ks).reshape(-1, 3))  # [P, 3]
     uv, z = project_points(transform_points(invert_rigid(view_T), P.expand(view_T.shape[0], -1, -1)), view_K)  # [V, P, *]
     H, W = view_depth.shape[-2:]

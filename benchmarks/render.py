@@ -111,7 +111,9 @@ def main() -> None:
         with profile(activities=acts) as prof:
             for _ in range(3):
                 layer(**views)
-        stages = {e.key: e.cpu_time_total / 3 / 1e6 for e in prof.key_averages() if e.key.startswith("argus.")}
+        # On CUDA kernels run asynchronously: attribute their device time to the stage that launched them.
+        stage_time = (lambda e: e.device_time_total) if dev.type == "cuda" else (lambda e: e.cpu_time_total)
+        stages = {e.key: stage_time(e) / 3 / 1e6 for e in prof.key_averages() if e.key.startswith("argus.")}
         print(f"  ARGUS(DepthReconstruction) end to end: {total * 1e3:.1f} ms per call (median of {args.repeat})")
         s = sum(stages.values())
         for k in ("argus.validate", "argus.reconstruct", "argus.align", "argus.render"):

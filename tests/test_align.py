@@ -89,7 +89,7 @@ def test_known_poses_mode_ignores_predicted_rotation_errors():
     depth = 1 + torch.rand(B, V, h, w, generator=g, dtype=torch.float64)
     images = torch.rand(B, V, 3, h, w, generator=g, dtype=torch.float64)
     truth = DepthReconstruction()(images, K, T, depth)
-    noisy = DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=3.0)(images, K, T, depth)
+    noisy = DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=3.0, seed=0)(images, K, T, depth)
     exact = align_to_world(noisy, T, mode="known_poses")
     # Only view 0 and the baseline length matter: rotation noise on view 1 leaves the scale and
     # hence the cloud almost exact, unlike 'pair' mode where view 1's points follow its noisy pose.
@@ -131,3 +131,17 @@ def test_bad_alignment_inputs():
         align_to_world(rec, T.double(), mode="bogus")
     with pytest.raises(ValueError, match="conf_percentile"):
         align_to_world(rec, T.double(), conf_percentile=100.0)
+
+
+def test_umeyama_fixes_rotation_with_collinear_cameras():
+    # Three cameras on a line: centres alone leave the roll about the line free; orientations fix it.
+    g = torch.Generator().manual_seed(5)
+    B, V = 1, 3
+    R = pose_from_axis_angle(torch.randn(B, V, 3, generator=g, dtype=torch.float64), torch.zeros(B, V, 3, dtype=torch.float64))
+    T = R.clone()
+    T[0, :, :3, 3] = torch.tensor([[0.0, 0, 0], [0.5, 0, 0], [1.5, 0, 0]], dtype=torch.float64)
+    world = torch.randn(B, V, 3, 4, 3, generator=g, dtype=torch.float64)
+    # Model frame = view 0's camera frame, scaled; the fit must recover the full rotation.
+    rec = model_frame_output(world, T, torch.tensor([0.5], dtype=torch.float64))
+    cloud = align_to_world(rec, T, mode="umeyama")
+    torch.testing.assert_close(cloud.points, world.reshape(B, -1, 3), atol=1e-5, rtol=0)

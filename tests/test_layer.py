@@ -65,7 +65,7 @@ def test_emulated_and_metric_paths_agree(views):
 
 def test_pose_noise_degrades_pair_mode_more_than_known_poses(views):
     args = (views["rgb"][None], views["K"], views["T"])
-    noisy = DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=2.0, pose_noise_m=0.01)
+    noisy = DepthReconstruction(emulate_model_frame=True, scale=0.37, pose_noise_deg=2.0, pose_noise_m=0.01, seed=0)
     pair = argus.ARGUS(noisy, views["cam"], align_mode="pair")(*args, depth=views["depth"][None])
     known = argus.ARGUS(noisy, views["cam"], align_mode="known_poses")(*args, depth=views["depth"][None])
     assert psnr_and_coverage(known, views)[0] > psnr_and_coverage(pair, views)[0] + 1.0
@@ -104,6 +104,23 @@ def test_feature_encoder_trains_end_to_end_through_the_renderer(views):
     assert not layer.reconstruction.training
     layer.train()
     assert not layer.reconstruction.training  # stays frozen
+
+
+def test_features_are_sampled_at_the_reconstruction_pixels(views):
+    # An identity encoder splats RGB as features; on a strided grid they must equal the points'
+    # own colours, i.e. be sampled at exactly the strided pixel centres.
+    layer = argus.ARGUS(DepthReconstruction(stride=3), views["cam"], feature_encoder=nn.Identity())
+    out = layer(views["rgb"][None], views["K"], views["T"], depth=views["depth"][None])
+    torch.testing.assert_close(out.point_features, out.colors, atol=1e-5, rtol=0)
+
+
+def test_mixed_dtypes_and_fresh_pose_noise(views):
+    layer = argus.ARGUS(DepthReconstruction(emulate_model_frame=True, pose_noise_deg=1.0), views["cam"])
+    a = layer(views["rgb"][None], views["K"], views["T"], depth=views["depth"][None].double())
+    b = layer(views["rgb"][None].double(), views["K"], views["T"], depth=views["depth"][None])
+    assert a.image.dtype == torch.float32 and b.image.dtype == torch.float64
+    # seed=None (default): every call draws new pose noise, as a learned model's jitter would.
+    assert not torch.allclose(a.points[a.point_mask], b.points[b.point_mask].float())
 
 
 def test_all_points_filtered_renders_background(views):

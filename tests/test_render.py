@@ -53,6 +53,9 @@ def test_near_object_occludes_far_one():
     pts, feat = torch.cat([far, near], 1), torch.cat([far_f, near_f], 1)
     img, alpha, depth = splat(pts, feat, K[None], EYE[None], (24, 32))
     left, right = slice(0, 14), slice(18, 32)
+    # Coverage holds across the occlusion edge: the far surface shows where the near one ends.
+    assert float(alpha.min()) > 0.9
+    assert float(img.sum(1).min()) > 0.9  # no dark rim of background at the edge columns
     torch.testing.assert_close(depth[..., left], torch.full_like(depth[..., left], 1.0), atol=1e-4, rtol=0)
     torch.testing.assert_close(depth[..., right], torch.full_like(depth[..., right], 3.0), atol=1e-4, rtol=0)
     assert float(img[0, 0, :, left].min()) > 0.97 and float(img[0, 2, :, left].max()) < 1e-3
@@ -124,6 +127,22 @@ def test_gradcheck_features_and_positions():
     assert torch.autograd.gradcheck(f, (pts.requires_grad_(), feat.requires_grad_()), eps=1e-6, atol=1e-5)
 
 
+def test_gradcheck_positions_with_a_metric_footprint():
+    # radius_world: the footprint in pixels follows each point's depth, and so does its gradient.
+    pts, feat, Kd = _small_scene()
+    T = torch.eye(4, dtype=torch.float64)[None]
+
+    def f(p):
+        return splat(p, feat, Kd, T, (8, 8), radius_world=0.15, temperature=0.05)
+
+    assert torch.autograd.gradcheck(f, (pts.requires_grad_(),), eps=1e-6, atol=1e-5)
+
+
+def test_metric_footprint_on_an_empty_cloud():
+    img, alpha, _ = splat(torch.zeros(1, 0, 3), torch.zeros(1, 0, 3), K[None], EYE[None], (24, 32), radius_world=0.01)
+    assert float(alpha.max()) == 0.0
+
+
 def test_gradcheck_camera():
     pts, feat, Kd = _small_scene()
 
@@ -162,6 +181,8 @@ def test_gradients_reach_a_learnable_canonical_camera():
         (dict(image_size=(0, 3)), "image_size"),
         (dict(radius=0.0), "radius"),
         (dict(temperature=0.0), "temperature"),
+        (dict(background_weight=0.0), "background_weight"),
+        (dict(K=torch.tensor([[[40.0, 0, 16], [0, 40.0, 12], [0, 1, 1]]])), "K must have last row"),
     ],
 )
 def test_bad_input(change, match):
@@ -175,3 +196,20 @@ def test_mismatched_devices_are_rejected():
     # The meta device stands in for a second device on CPU-only machines: the check fires first.
     with pytest.raises(ValueError, match="features must be on the same device"):
         splat(torch.rand(1, 5, 3), torch.rand(1, 5, 3, device="meta"), K[None], EYE[None], (24, 32))
+
+
+@pytest.mark.gpu
+def test_cuda_matches_cpu_forward_and_backward():
+    if not torch.cuda.is_available():
+        pytest.skip("needs CUDA")
+    torch.manual_seed(0)
+    pts, feat = plane_cloud(2.0, 48, 64)
+    outs = {}
+    for dev in ("cpu", "cuda"):
+        p = pts.to(dev).requires_grad_()
+        f = feat.to(dev).contiguous().requires_grad_()
+        img, alpha, depth = splat(p, f, K[None].to(dev), EYE[None].to(dev), (24, 32))
+        (img.square().sum() + alpha.sum()).backward()
+        outs[dev] = [x.detach().cpu() for x in (img, alpha, depth, p.grad, f.grad)]
+    for a, b in zip(outs["cpu"], outs["cuda"]):
+        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)

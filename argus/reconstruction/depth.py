@@ -29,7 +29,8 @@ class DepthReconstruction(Reconstruction):
             pose of views 1..V-1; view 0 defines the model frame and stays exact, as in VGGT.
         pose_noise_m: std of the translation error per axis (metres, before scaling).
         stride: keep every ``stride``-th pixel in each direction (a cheaper, sparser cloud).
-        seed: seed of the pose noise (None: a fresh draw every call).
+        seed: seed of the pose noise; None (default) draws afresh every call, the frame-to-frame
+            jitter of a learned model; an int repeats the same draw (reproducible ablations).
 
     A view's points move with its perturbed pose (they are placed by the *predicted* camera), so
     pose noise shows up as misregistration between views, the jitter the paper reports.
@@ -44,7 +45,7 @@ class DepthReconstruction(Reconstruction):
         pose_noise_deg: float = 0.0,
         pose_noise_m: float = 0.0,
         stride: int = 1,
-        seed: int | None = 0,
+        seed: int | None = None,
     ) -> None:
         super().__init__()
         if not (math.isfinite(scale) and scale > 0):

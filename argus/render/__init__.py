@@ -77,6 +77,8 @@ def splat(
     check_finite(features, "features")
     if not temperature > 0:
         raise ValueError(f"temperature must be > 0 (metres); got {temperature}")
+    if not background_weight > 0:
+        raise ValueError(f"background_weight must be > 0; got {background_weight}")
     # Non-finite positions are treated as missing points, not errors: reconstructions produce them.
     valid = valid.bool() & torch.isfinite(points).all(-1)
     points = torch.where(valid[..., None], points, torch.zeros_like(points))
@@ -85,7 +87,7 @@ def splat(
     if radius_world is not None:
         f = K[:, 0, 0, None]
         r = radius_world * f if orthographic else radius_world * f / z.clamp(min=1e-6)
-        r = r.detach().clamp(0.5, max_radius)
+        r = r.clamp(0.5, max_radius)  # differentiable in z: the footprint shrinks with distance
     else:
         if not 0 < radius <= max_radius:
             raise ValueError(f"radius must be in (0, {max_radius}] pixels; got {radius}")

@@ -68,17 +68,21 @@ def rasterize_points(
     """
     B, N = z.shape
     H, W = image_size
-    per_point = isinstance(radius, Tensor) and radius.numel() > 1
-    r_max = (float(radius.detach().max()) if radius.numel() else 0.0) if per_point else float(radius)
-    taps = int(math.floor(2 * r_max)) + 1
+    per_point = isinstance(radius, Tensor)
+    rr = radius.expand(B, N)[..., None] if per_point else float(radius)
     # Cull before expanding: behind the camera, outside the image by more than the footprint.
     size = uv.new_tensor([W, H])
-    keep = valid & (z > near) & ((uv > -r_max) & (uv < size + r_max)).all(-1)
+    keep = valid & (z > near) & ((uv > -rr) & (uv < size + rr)).all(-1)
     flat = keep.view(-1).nonzero().squeeze(1)  # index into B * N
     b = flat // N
     uvz = torch.cat([uv, z[..., None]], -1).view(-1, 3)[flat]  # one gather for u, v, z
     u, v, zk = uvz.unbind(-1)
-    r = radius.expand(B, N).reshape(-1)[flat] if per_point else torch.full_like(u, r_max)
+    if per_point:
+        r = radius.expand(B, N).reshape(-1)[flat]
+        r_max = float(r.detach().max()) if r.numel() else 0.0  # over surviving points only
+    else:
+        r, r_max = torch.full_like(u, rr), rr
+    taps = int(math.floor(2 * r_max)) + 1
     offs = torch.arange(taps, device=uv.device)
     inv_r2 = r.square().reciprocal()[:, None]
     r0 = r.detach()[:, None] + 0.5
