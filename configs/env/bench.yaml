@@ -1,0 +1,8 @@
+# Closed-loop evaluation in the MuJoCo benchmark (argus.bench.evaluate): five regions x K object layouts.
+task: ${oc.select:dataset.task,pick_place}
+regions: [a, b, c, d, e]
+episodes_per_region: 10
+seed: 0
+image_size: null                # null: the training images' size
+max_steps: null                 # null: the task's episode limit
+videos_per_region: 1

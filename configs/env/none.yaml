@@ -1,0 +1,3 @@
+# @package _global_
+# No closed-loop evaluation environment.
+env: null

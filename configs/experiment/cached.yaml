@@ -1,0 +1,9 @@
+# @package _global_
+# DP on the precomputed canonical view (python -m argus.cache ...): as fast as plain DP.
+defaults:
+  - override /dataset: bench
+  - override /preprocess: argus
+  - override /env: bench
+
+cache:
+  enabled: true

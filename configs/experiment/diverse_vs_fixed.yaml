@@ -1,0 +1,15 @@
+# @package _global_
+# Paper comparison: training regime (fixed vs diverse cameras) x method, evaluated in all five regions.
+#   python train.py -m experiment=diverse_vs_fixed dataset.regime=fixed,diverse preprocess=argus,none,kyc,vista seed=0,1,2
+# (vista is meant for the fixed regime: it synthesises the viewpoint diversity the diverse regime has.)
+defaults:
+  - override /dataset: bench
+  - override /policy: dp
+  - override /env: bench
+
+steps: 100000
+batch_size: 64
+save_freq: 10000
+eval_freq: 20000
+env:
+  episodes_per_region: 10

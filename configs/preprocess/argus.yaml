@@ -1,0 +1,11 @@
+# ARGUS: all cameras re-rendered from the canonical camera (one view).
+_target_: policies.preprocess.ArgusPreprocess
+cameras: ${dataset.cameras}
+use_depth: null                 # null: whatever the reconstruction needs
+append_mask: false
+layer:
+  _target_: argus.ARGUS
+  reconstruction: ${reconstruction}
+  canonical: ${canonical}
+  align_mode: pair
+  workspace: ${dataset.workspace}

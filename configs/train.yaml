@@ -1,0 +1,61 @@
+# python train.py policy=<dp|dda> preprocess=<argus|none|kyc|vista> [experiment=<name>] [key=value ...]
+# Resume a killed run: python train.py <same overrides> hydra.run.dir=<its directory> resume=true
+defaults:
+  - paths: default
+  - dataset: synthetic
+  - policy: dp
+  - preprocess: argus
+  - reconstruction: depth
+  - canonical: perspective
+  - env: none
+  - logger: none
+  - _self_
+  - experiment: null
+
+task_name: ${hydra:runtime.choices.policy}_${hydra:runtime.choices.preprocess}
+output_dir: ${hydra:runtime.output_dir}
+seed: 0
+device: auto                    # auto | cpu | cuda | cuda:N
+torch_threads: null             # torch.set_num_threads (null = torch's default)
+steps: 100000
+batch_size: 64
+num_workers: 4
+progress: true
+resume: false                   # continue from <output_dir>/checkpoints/last.pt
+checkpoint_path: null           # or resume from this checkpoint file
+save_freq: 5000
+log_freq: 50
+eval_freq: 0                    # closed-loop evaluation every N steps (needs env=bench)
+
+optim:
+  lr: 1.0e-4
+  betas: [0.95, 0.999]
+  eps: 1.0e-8
+  weight_decay: 1.0e-6
+  scheduler: cosine             # diffusers get_scheduler name
+  warmup_steps: 500
+  grad_clip_norm: 10.0
+
+ema:
+  enabled: true
+  decay: 0.9999
+  power: 0.75
+
+cache:
+  enabled: false                # train DP on the precomputed canonical view (python -m argus.cache)
+  root: ${paths.cache_dir}
+
+debug:
+  interrupt_after_step: null    # raise after this step (tests of resume)
+
+hydra:
+  run:
+    dir: ${paths.log_dir}/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: ${paths.log_dir}/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, device, num_workers, progress, torch_threads, checkpoint_path, paths.data_dir, paths.cache_dir, paths.log_dir, dataset.root, dataset.repo_id]

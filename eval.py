@@ -1,0 +1,35 @@
+"""Evaluate a checkpoint in the benchmark: ``python eval.py checkpoint=<run>/checkpoints/last.pt``.
+
+Runs the five camera regions x ``env.episodes_per_region`` object configurations and writes
+``results.json``, ``results.md`` (successes out of K per region, mean +- s.e.) and videos to the
+run directory (``outputs/eval/<time>`` unless ``hydra.run.dir=...``).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger("argus.eval")
+
+
+@hydra.main(version_base="1.3", config_path="configs", config_name="eval")
+def main(cfg: DictConfig) -> float:
+    from policies.evaluation import evaluate_checkpoint
+
+    try:
+        res = evaluate_checkpoint(OmegaConf.to_container(cfg, resolve=True))
+    except ValueError as e:
+        log.error("%s", e)
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    print(res.to_markdown())
+    log.info("results in %s", cfg.out_dir)
+    return float(res.mean())
+
+
+if __name__ == "__main__":
+    main()

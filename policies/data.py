@@ -1,0 +1,81 @@
+"""An in-memory view of a LeRobot dataset with LeRobot's ``delta_timestamps`` semantics.
+
+``LeRobotDataset.__getitem__`` queries the Arrow table once per key and time offset; on small
+image datasets that costs far more than the model step (0.1-0.3 s per sample on 2 CPU cores).
+:class:`InMemoryFrames` reads the needed columns once (images as uint8) and gathers windows with
+numpy, returning exactly what LeRobot returns: ``key [T, ...]`` (images float ``[T, 3, H, W]`` in
+[0, 1]), ``key_is_pad [T]`` where the window leaves the episode (the edge frame is repeated).
+Video-backed datasets are not loaded this way; use the ``LeRobotDataset`` itself for those.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+
+def can_load_in_memory(dataset: Any, keys: Sequence[str], max_bytes: float = 4e9) -> bool:
+    """True when every key is a parquet column (no videos) and the columns fit in ``max_bytes``."""
+    video = set(getattr(dataset.meta, "video_keys", []) or [])
+    if any(k in video for k in keys):
+        return False
+    total = 0
+    for k in keys:
+        shp = dataset.meta.features[k]["shape"]
+        n = int(np.prod(shp))
+        total += n * (1 if dataset.meta.features[k]["dtype"] == "image" else 4)
+    return total * dataset.num_frames <= max_bytes
+
+
+class InMemoryFrames(torch.utils.data.Dataset):
+    """``dataset[i]`` of a ``LeRobotDataset`` opened with ``delta_timestamps``, from RAM.
+
+    Args:
+        dataset: the ``LeRobotDataset`` (its ``hf_dataset`` is read once).
+        delta_timestamps: ``{key: [seconds, ...]}``, multiples of ``1 / fps``.
+    """
+
+    def __init__(self, dataset: Any, delta_timestamps: Mapping[str, Sequence[float]]) -> None:
+        self.meta = dataset.meta
+        fps = dataset.meta.fps
+        self.keys = list(delta_timestamps)
+        self.deltas = {k: np.round(np.asarray(v, dtype=np.float64) * fps).astype(np.int64) for k, v in delta_timestamps.items()}
+        for k, v in delta_timestamps.items():
+            if not np.allclose(np.asarray(v) * fps, self.deltas[k], atol=1e-4):
+                raise ValueError(f"delta_timestamps[{k!r}] must be multiples of 1/fps = {1 / fps:.4g} s; got {list(v)}")
+        cols = dataset.hf_dataset.select_columns(self.keys + ["episode_index", "index"]).with_format("numpy")[:]
+        self.image_keys = [k for k in self.keys if dataset.meta.features[k]["dtype"] == "image" and k.startswith("observation.images.")]
+        self.data: dict[str, torch.Tensor] = {}
+        for k in self.keys:
+            a = np.asarray(cols[k])
+            if k.startswith("observation.depth.") and a.ndim == 4 and a.shape[-1] == 1:
+                a = a[..., 0]  # (N, H, W, 1) depth images -> (N, H, W), metres as stored
+            self.data[k] = torch.from_numpy(np.ascontiguousarray(a))
+        ep = np.asarray(cols["episode_index"])
+        self.index = torch.from_numpy(np.asarray(cols["index"]))
+        self.episode_index = torch.from_numpy(ep)
+        # [start, end) of each frame's episode (frames of an episode are contiguous in a v3 dataset).
+        change = np.flatnonzero(np.diff(ep)) + 1
+        starts, ends = np.concatenate([[0], change]), np.concatenate([change, [len(ep)]])
+        which = np.searchsorted(starts, np.arange(len(ep)), side="right") - 1
+        self.start, self.end = starts[which], ends[which]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        i = int(i)
+        out: dict[str, torch.Tensor] = {"index": self.index[i], "episode_index": self.episode_index[i]}
+        s, e = self.start[i], self.end[i]
+        for k in self.keys:
+            q = i + self.deltas[k]
+            pad = (q < s) | (q >= e)
+            x = self.data[k][np.clip(q, s, e - 1)]
+            if k in self.image_keys:
+                x = x.permute(0, 3, 1, 2).float().div_(255.0) if x.dtype == torch.uint8 else x.float()
+            out[k] = x
+            out[f"{k}_is_pad"] = torch.from_numpy(pad)
+        return out

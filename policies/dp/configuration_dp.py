@@ -1,0 +1,105 @@
+"""Configuration of the Diffusion Policy head (Chi et al. 2023) on ARGUS / baseline preprocessing."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass
+class DPConfig:
+    """Diffusion Policy hyper-parameters (defaults follow the paper / LeRobot, minus pretrained weights).
+
+    Args:
+        n_obs_steps: observation frames the policy conditions on (current and previous).
+        horizon: predicted action chunk length (must be a multiple of ``2 ** len(down_dims)``).
+        n_action_steps: actions executed per chunk.
+        crop_shape: ``(h, w)`` crop of each view (random in training, centre at inference), applied
+            jointly to all channels of a view (image and KYC ray map alike); None = derived from
+            ``crop_ratio`` and the view size (``crop_ratio=1`` = no crop).
+        resize_shape: ``(h, w)`` resize before cropping (None = keep the view's size).
+        vision_backbone: torchvision ResNet name; ``backbone_stages`` how many of its 4 residual
+            stages to keep (4 = the paper's full ResNet-18; 1 is a tiny encoder for tests/CPU).
+        spatial_softmax_num_keypoints, down_dims, kernel_size, n_groups, diffusion_step_embed_dim,
+        use_film_scale_modulation: LeRobot ``DiffusionConfig`` fields (ResNet-18 + GroupNorm encoder,
+            conditional 1D UNet with FiLM).
+        num_train_timesteps, beta_schedule, prediction_type, clip_sample: DDPM training schedule.
+        inference_scheduler: ``"DDIM"`` or ``"DDPM"`` at inference; ``num_inference_steps`` its steps.
+        action_mode: ``"absolute"`` or ``"relative"`` (actions minus the current state on
+            ``relative_action_dims``; KYC trains on relative actions). ``select_action`` always
+            returns absolute actions in the world frame.
+        relative_action_dims: action dims made relative; ``relative_state_dims`` the state dims
+            they are relative to (default: the same indices; end-effector xyz first).
+        use_state: condition on ``observation.state``.
+    """
+
+    n_obs_steps: int = 2
+    horizon: int = 16
+    n_action_steps: int = 8
+    crop_shape: tuple[int, int] | None = None
+    crop_ratio: float = 0.9
+    resize_shape: tuple[int, int] | None = None
+    vision_backbone: str = "resnet18"
+    backbone_stages: int = 4
+    spatial_softmax_num_keypoints: int = 32
+    down_dims: tuple[int, ...] = (256, 512, 1024)
+    kernel_size: int = 5
+    n_groups: int = 8
+    diffusion_step_embed_dim: int = 128
+    use_film_scale_modulation: bool = True
+    num_train_timesteps: int = 100
+    beta_schedule: str = "squaredcos_cap_v2"
+    beta_start: float = 0.0001
+    beta_end: float = 0.02
+    prediction_type: str = "epsilon"
+    clip_sample: bool = True
+    clip_sample_range: float = 1.0
+    inference_scheduler: str = "DDIM"
+    num_inference_steps: int = 10
+    do_mask_loss_for_padding: bool = False
+    action_mode: str = "absolute"
+    relative_action_dims: tuple[int, ...] = (0, 1, 2)
+    relative_state_dims: tuple[int, ...] | None = None
+    use_state: bool = True
+    name: str = field(default="dp")
+
+    def __post_init__(self) -> None:
+        for k in ("crop_shape", "resize_shape", "relative_state_dims"):
+            v = getattr(self, k)
+            if v is not None:
+                setattr(self, k, tuple(int(x) for x in v))
+        self.down_dims = tuple(int(x) for x in self.down_dims)
+        self.relative_action_dims = tuple(int(x) for x in self.relative_action_dims)
+        if not 0.0 < self.crop_ratio <= 1.0:
+            raise ValueError(f"crop_ratio must be in (0, 1]; got {self.crop_ratio}")
+        if not 1 <= self.backbone_stages <= 4:
+            raise ValueError(f"backbone_stages must be in [1, 4]; got {self.backbone_stages}")
+        if self.n_obs_steps < 1:
+            raise ValueError(f"n_obs_steps must be >= 1; got {self.n_obs_steps}")
+        if not 1 <= self.n_action_steps <= self.horizon - self.n_obs_steps + 1:
+            raise ValueError(
+                f"n_action_steps must be in [1, horizon - n_obs_steps + 1] = [1, {self.horizon - self.n_obs_steps + 1}]; "
+                f"got {self.n_action_steps}"
+            )
+        f = 2 ** len(self.down_dims)
+        if self.horizon % f:
+            raise ValueError(f"horizon must be a multiple of 2**len(down_dims) = {f}; got horizon={self.horizon}")
+        if self.action_mode not in ("absolute", "relative"):
+            raise ValueError(f"action_mode must be 'absolute' or 'relative'; got {self.action_mode!r}")
+        if self.inference_scheduler not in ("DDIM", "DDPM"):
+            raise ValueError(f"inference_scheduler must be 'DDIM' or 'DDPM'; got {self.inference_scheduler!r}")
+        if self.relative_state_dims is not None and len(self.relative_state_dims) != len(self.relative_action_dims):
+            raise ValueError(
+                f"relative_state_dims must have as many entries as relative_action_dims ({len(self.relative_action_dims)}); "
+                f"got {self.relative_state_dims}"
+            )
+
+    @property
+    def observation_delta_indices(self) -> list[int]:
+        return list(range(1 - self.n_obs_steps, 1))
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(1 - self.n_obs_steps, 1 - self.n_obs_steps + self.horizon))
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,221 @@
+"""Diffusion Policy head on top of LeRobot 0.6's Diffusion Policy modules.
+
+The observation encoder (ResNet-18, GroupNorm, spatial softmax, no pretrained weights), the
+conditional 1D UNet with FiLM and the DDPM training loss are LeRobot's ``DiffusionModel``; this
+module adds what ARGUS needs around it: a :class:`~policies.preprocess.Preprocess` in front
+(canonical view / raw views / KYC ray maps), encoders with wider first convolutions for
+extra channels (KYC: 9), a DDIM sampler with a configurable number of steps at inference,
+min-max normalisation stored in the state dict, relative actions, and LeRobot's policy
+interface (``forward(batch) -> (loss, info)``, ``predict_action_chunk``, ``select_action``,
+``reset``).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+
+import torch
+from diffusers.schedulers.scheduling_ddim import DDIMScheduler
+from diffusers.schedulers.scheduling_ddpm import DDPMScheduler
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
+from lerobot.policies.diffusion.modeling_diffusion import DiffusionModel, SpatialSoftmax
+from lerobot.policies.utils import get_output_shape
+from torch import Tensor, nn
+
+from policies.common import ACTION, STATE, MinMaxNormalizer, obs_to_batch, require_keys
+from policies.dp.configuration_dp import DPConfig
+from policies.preprocess import Preprocess
+
+OBS_IMAGES = "observation.images"
+
+
+def _widen_first_conv(backbone: nn.Sequential, in_channels: int) -> None:
+    """Replace the ResNet stem convolution with one taking ``in_channels`` (fresh init)."""
+    conv = backbone[0]
+    if not isinstance(conv, nn.Conv2d):
+        raise ValueError(f"expected a ResNet backbone whose first child is Conv2d; got {type(conv).__name__}")
+    if conv.in_channels == in_channels:
+        return
+    backbone[0] = nn.Conv2d(in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding, bias=conv.bias is not None)
+
+
+class _DPModel(DiffusionModel):
+    """LeRobot's ``DiffusionModel`` with a separate inference scheduler (DDIM by default)."""
+
+    def __init__(self, config: DiffusionConfig, in_channels: int, inference_scheduler: str, num_inference_steps: int,
+                 backbone_stages: int = 4):
+        super().__init__(config)
+        encoders = self.rgb_encoder if isinstance(self.rgb_encoder, nn.ModuleList) else [self.rgb_encoder]
+        for enc in encoders:
+            if backbone_stages < 4:
+                # Keep the stem and the first `backbone_stages` residual stages (small models, tests).
+                enc.backbone = enc.backbone[: 4 + backbone_stages]
+                h, w = config.crop_shape or config.resize_shape or next(iter(config.image_features.values())).shape[1:]
+                fmap = get_output_shape(enc.backbone, (1, 3, h, w))[1:]
+                enc.pool = SpatialSoftmax(fmap, num_kp=config.spatial_softmax_num_keypoints)
+            _widen_first_conv(enc.backbone, in_channels)
+        sched_cfg = dict(self.noise_scheduler.config)
+        if inference_scheduler == "DDIM":
+            keep = {"num_train_timesteps", "beta_start", "beta_end", "beta_schedule", "clip_sample", "clip_sample_range", "prediction_type"}
+            self.inference_scheduler = DDIMScheduler(**{k: v for k, v in sched_cfg.items() if k in keep})
+        else:
+            self.inference_scheduler = DDPMScheduler.from_config(sched_cfg)
+        self.num_inference_steps = int(num_inference_steps)
+
+    def conditional_sample(self, batch_size: int, global_cond: Tensor | None = None,
+                           generator: torch.Generator | None = None, noise: Tensor | None = None) -> Tensor:
+        """Reverse diffusion with the inference scheduler: ``[B, horizon, A]`` normalised actions."""
+        p = next(self.parameters())
+        sample = noise if noise is not None else torch.randn(
+            (batch_size, self.config.horizon, self.config.action_feature.shape[0]), dtype=p.dtype, device=p.device, generator=generator)
+        self.inference_scheduler.set_timesteps(self.num_inference_steps)
+        for t in self.inference_scheduler.timesteps:
+            out = self.unet(sample, torch.full(sample.shape[:1], t, dtype=torch.long, device=sample.device), global_cond=global_cond)
+            sample = self.inference_scheduler.step(out, t, sample, generator=generator).prev_sample
+        return sample
+
+
+class DiffusionPolicyHead(nn.Module):
+    """Diffusion Policy over the views a preprocessor produces.
+
+    Args:
+        config: :class:`DPConfig`.
+        preprocess: turns raw ``[B, T, ...]`` camera streams into ``views [B, T, N, C, h, w]``.
+        state_dim, action_dim: sizes of ``observation.state`` and ``action``.
+        image_size: ``(H, W)`` of the raw camera images (sizes the encoders for raw views).
+        stats: ``{"observation.state": {"min", "max"}, "action": {"min", "max"}}`` (action stats of
+            *relative* actions when ``config.action_mode == "relative"``); None = placeholders, to
+            be filled by ``load_state_dict``.
+    """
+
+    def __init__(self, config: DPConfig, preprocess: Preprocess, state_dim: int, action_dim: int,
+                 image_size: tuple[int, int], stats: Mapping[str, Mapping[str, object]] | None = None) -> None:
+        super().__init__()
+        self.config = config
+        self.preprocess = preprocess
+        self.state_dim, self.action_dim = int(state_dim), int(action_dim)
+        specs = preprocess.view_specs(tuple(image_size))
+        shapes = {tuple(s) for s in specs.values()}
+        if len(shapes) != 1:
+            raise ValueError(f"all views of preprocess={preprocess.name} must share one shape; got {specs}")
+        c, h, w = next(iter(shapes))
+        self.view_names = list(specs)
+        crop = config.crop_shape
+        if crop is None and config.crop_ratio < 1.0:
+            base = config.resize_shape or (h, w)
+            crop = (int(base[0] * config.crop_ratio), int(base[1] * config.crop_ratio))
+        if crop is not None and config.resize_shape is None and (crop[0] > h or crop[1] > w):
+            raise ValueError(f"policy.crop_shape must fit in the views of preprocess={preprocess.name} ({h}x{w}); got {list(crop)}")
+        rel_state = config.relative_state_dims or config.relative_action_dims
+        if config.action_mode == "relative" and (max(config.relative_action_dims) >= action_dim or max(rel_state) >= state_dim):
+            raise ValueError(
+                f"relative_action_dims {list(config.relative_action_dims)} / relative_state_dims {list(rel_state)} "
+                f"must index action (dim {action_dim}) and observation.state (dim {state_dim})"
+            )
+        self.register_buffer("_rel_a", torch.tensor(config.relative_action_dims, dtype=torch.long), persistent=False)
+        self.register_buffer("_rel_s", torch.tensor(rel_state, dtype=torch.long), persistent=False)
+        lr_cfg = DiffusionConfig(
+            input_features={STATE: PolicyFeature(FeatureType.STATE, (self.state_dim,)),
+                            **{f"{OBS_IMAGES}.{n}": PolicyFeature(FeatureType.VISUAL, (3, h, w)) for n in self.view_names}},
+            output_features={ACTION: PolicyFeature(FeatureType.ACTION, (self.action_dim,))},
+            device="cpu", n_obs_steps=config.n_obs_steps, horizon=config.horizon, n_action_steps=config.n_action_steps,
+            vision_backbone=config.vision_backbone, resize_shape=config.resize_shape, crop_shape=crop,
+            crop_ratio=config.crop_ratio if config.resize_shape is not None else 1.0,
+            crop_is_random=True, pretrained_backbone_weights=None, use_group_norm=True,
+            spatial_softmax_num_keypoints=config.spatial_softmax_num_keypoints,
+            use_separate_rgb_encoder_per_camera=preprocess.separate_encoders and len(self.view_names) > 1,
+            down_dims=config.down_dims, kernel_size=config.kernel_size, n_groups=config.n_groups,
+            diffusion_step_embed_dim=config.diffusion_step_embed_dim, use_film_scale_modulation=config.use_film_scale_modulation,
+            noise_scheduler_type="DDPM", num_train_timesteps=config.num_train_timesteps, beta_schedule=config.beta_schedule,
+            beta_start=config.beta_start, beta_end=config.beta_end, prediction_type=config.prediction_type,
+            clip_sample=config.clip_sample, clip_sample_range=config.clip_sample_range,
+            do_mask_loss_for_padding=config.do_mask_loss_for_padding,
+        )
+        self.model = _DPModel(lr_cfg, c, config.inference_scheduler, config.num_inference_steps, config.backbone_stages)
+        stats = stats or {}
+        st, ac = stats.get(STATE, {}), stats.get(ACTION, {})
+        self.state_norm = MinMaxNormalizer(st.get("min", [0.0] * self.state_dim), st.get("max", [1.0] * self.state_dim), STATE)
+        self.action_norm = MinMaxNormalizer(ac.get("min", [0.0] * self.action_dim), ac.get("max", [1.0] * self.action_dim), ACTION)
+        self.reset()
+
+    # ----------------------------------------------------------------------------- helpers
+    def _current_ref(self, state: Tensor) -> Tensor:
+        """``state [B, S]`` -> reference ``[B, A]`` that relative actions are added to (0 off the relative dims)."""
+        ref = state.new_zeros(state.shape[0], self.action_dim)
+        ref[:, self._rel_a] = state[:, self._rel_s]
+        return ref
+
+    def _encode_inputs(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        views = self.preprocess(batch)["views"]  # [B, T, N, C, h, w]
+        return {STATE: self.state_norm.normalize(batch[STATE]), OBS_IMAGES: views}
+
+    def _check_batch(self, batch: Mapping[str, Tensor], need_action: bool) -> None:
+        require_keys(batch, [STATE] + ([ACTION] if need_action else []), "DiffusionPolicyHead")
+        s = batch[STATE]
+        if s.ndim != 3 or s.shape[1] != self.config.n_obs_steps or s.shape[2] != self.state_dim:
+            raise ValueError(f"observation.state must be [B, n_obs_steps={self.config.n_obs_steps}, {self.state_dim}]; got {list(s.shape)}")
+        if need_action:
+            a = batch[ACTION]
+            if a.ndim != 3 or a.shape[1] != self.config.horizon or a.shape[2] != self.action_dim:
+                raise ValueError(f"action must be [B, horizon={self.config.horizon}, {self.action_dim}]; got {list(a.shape)}")
+
+    # ----------------------------------------------------------------------------- training
+    def forward(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        """Diffusion loss on a ``[B, T, ...]`` training batch (LeRobot keys + ``camera.*``)."""
+        self._check_batch(batch, need_action=True)
+        action = batch[ACTION]
+        if self.config.action_mode == "relative":
+            action = action - self._current_ref(batch[STATE][:, -1])[:, None]
+        inputs = self._encode_inputs(batch)
+        inputs[ACTION] = self.action_norm.normalize(action)
+        inputs["action_is_pad"] = batch.get("action_is_pad", torch.zeros(action.shape[:2], dtype=torch.bool, device=action.device))
+        loss = self.model.compute_loss(inputs)
+        return loss, {"loss": float(loss.detach())}
+
+    # ----------------------------------------------------------------------------- inference
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: Mapping[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """``[B, n_obs_steps, ...]`` observations -> ``[B, n_action_steps, A]`` absolute world-frame actions."""
+        self._check_batch(batch, need_action=False)
+        inputs = self._encode_inputs(batch)
+        return self._sample(inputs, batch[STATE][:, -1], noise)
+
+    def _sample(self, inputs: dict[str, Tensor], state_now: Tensor, noise: Tensor | None) -> Tensor:
+        global_cond = self.model._prepare_global_conditioning(inputs)
+        B = inputs[STATE].shape[0]
+        act = self.model.conditional_sample(B, global_cond=global_cond, noise=noise)
+        start = self.config.n_obs_steps - 1
+        act = self.action_norm.unnormalize(act[:, start:start + self.config.n_action_steps])
+        if self.config.action_mode == "relative":
+            act = act + self._current_ref(state_now)[:, None]
+        return act
+
+    def reset(self) -> None:
+        """Clear the observation and action queues (call at every episode start)."""
+        self._obs_queue: deque = deque(maxlen=self.config.n_obs_steps)
+        self._action_queue: deque = deque(maxlen=self.config.n_action_steps)
+
+    @torch.no_grad()
+    def select_action(self, obs: Mapping[str, object], noise: Tensor | None = None) -> Tensor:
+        """One environment observation (``[B, ...]`` or unbatched) -> action ``[B, A]`` (world frame).
+
+        Views are computed once per observation and queued; a new chunk is sampled when the
+        action queue runs empty (the first call repeats the observation to fill the history).
+        """
+        dev = next(self.parameters()).device
+        b = obs_to_batch(obs, dev)
+        require_keys(b, [STATE] + self.preprocess.required_features(), "select_action(obs)")
+        step = {k: v[:, None] for k, v in b.items()}  # T = 1
+        views = self.preprocess(step)["views"][:, 0]
+        self._obs_queue.append((views, b[STATE]))
+        while len(self._obs_queue) < self.config.n_obs_steps:
+            self._obs_queue.appendleft(self._obs_queue[0])
+        if not self._action_queue:
+            v = torch.stack([q[0] for q in self._obs_queue], 1)
+            s = torch.stack([q[1] for q in self._obs_queue], 1)
+            inputs = {STATE: self.state_norm.normalize(s), OBS_IMAGES: v}
+            chunk = self._sample(inputs, s[:, -1], noise)
+            self._action_queue.extend(chunk.transpose(0, 1))
+        return self._action_queue.popleft()

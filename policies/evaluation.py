@@ -1,0 +1,103 @@
+"""Closed-loop evaluation of trained heads on the benchmark (``eval.py`` and periodic eval in training).
+
+Runs :func:`argus.bench.evaluate.evaluate_policy` (five camera regions x K object configurations)
+on a policy rebuilt from a checkpoint, with its EMA weights, and writes the paper-style table
+(successes out of K per region, mean +- standard error) as ``results.json`` / ``results.md`` plus
+videos (input views, and the canonical view for ``preprocess=argus``).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from policies.preprocess import ArgusPreprocess
+from policies.training import load_checkpoint, load_weights, rebuild_policy, resolve_device
+
+log = logging.getLogger("argus.eval")
+
+
+def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_ema: bool = True) -> tuple[nn.Module, dict]:
+    """Policy from a training checkpoint (config stored in it), EMA weights by default, in eval mode."""
+    ckpt = load_checkpoint(checkpoint, map_location="cpu")
+    policy = rebuild_policy(ckpt["signature"])
+    load_weights(policy, ckpt["model"], checkpoint)
+    if use_ema and ckpt.get("ema") is not None:
+        shadow = ckpt["ema"]["shadow_params"]
+        params = [p for p in policy.parameters() if p.requires_grad]
+        if len(shadow) != len(params):
+            raise ValueError(f"checkpoint {checkpoint}: EMA holds {len(shadow)} tensors for {len(params)} parameters")
+        with torch.no_grad():
+            for p, s in zip(params, shadow):
+                p.copy_(s)
+    return policy.to(device).eval(), ckpt
+
+
+def canonical_view_fn(policy: nn.Module):
+    """For ARGUS heads: observation -> canonical image ``[3, h, w]`` (for the evaluation videos)."""
+    pre = getattr(policy, "preprocess", None)
+    if not isinstance(pre, ArgusPreprocess):
+        return None
+    from policies.common import obs_to_batch
+
+    def view(obs: Mapping[str, Any]) -> torch.Tensor:
+        dev = next(policy.parameters()).device
+        b = {k: v[:, None] for k, v in obs_to_batch(obs, dev).items()}
+        return pre(b)["views"][0, 0, 0, :3]
+
+    return view
+
+
+def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int, out_dir: str | Path | None,
+                  method: str, device: torch.device, progress: bool = True):
+    """One :func:`argus.bench.evaluate.evaluate_policy` run from an ``env`` config node."""
+    try:
+        from argus.bench.evaluate import evaluate_policy
+    except ImportError as e:  # pragma: no cover - the benchmark ships with the package
+        raise ValueError(f"closed-loop evaluation needs the MuJoCo benchmark (argus.bench): {e}") from None
+    return evaluate_policy(
+        policy, str(env_cfg["task"]), regions=list(env_cfg["regions"]), episodes_per_region=int(env_cfg["episodes_per_region"]),
+        seed=int(env_cfg["seed"]), image_size=int(env_cfg.get("image_size") or image_size),
+        max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
+        videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
+    )
+
+
+def evaluate_checkpoint(cfg: Mapping[str, Any]):
+    """``eval.py``: checkpoint -> benchmark table in ``cfg.out_dir``."""
+    device = resolve_device(str(cfg["device"]))
+    policy, ckpt = load_policy(cfg["checkpoint"], device, bool(cfg["use_ema"]))
+    sig = ckpt["signature"]
+    if sig["action_dim"] != 5 or sig["state_dim"] != 5:
+        raise ValueError(
+            f"checkpoint {cfg['checkpoint']} has state/action dims {sig['state_dim']}/{sig['action_dim']}; the benchmark "
+            "uses 5/5 (x, y, z, yaw, gripper): train it on a benchmark dataset (dataset=bench)"
+        )
+    train_cfg = ckpt.get("config", {})
+    method = cfg.get("method") or train_cfg.get("task_name") or "policy"
+    log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
+    res = run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device, bool(cfg.get("progress", True)))
+    return res
+
+
+def evaluate_during_training(policy: nn.Module, ema: Any, params: list, cfg: Any, out_dir: Path) -> dict[str, float]:
+    """Evaluate the EMA weights mid-training (restores the training weights afterwards)."""
+    device = next(policy.parameters()).device
+    if ema is not None:
+        ema.store(params)
+        ema.copy_to(params)
+    try:
+        policy.eval()
+        policy.reset()
+        sig_size = int(getattr(policy, "image_size", (cfg.env.get("image_size") or 128,))[0]) if hasattr(policy, "image_size") else int(cfg.env.get("image_size") or 128)
+        res = run_benchmark(policy, cfg.env, sig_size, out_dir, str(cfg.get("task_name", "policy")), device, progress=False)
+    finally:
+        if ema is not None:
+            ema.restore(params)
+    return {"success_mean": float(res.mean()), "success_stderr": float(res.stderr()),
+            **{f"success_{r}": float(v) for r, v in res.successes.items()}}

@@ -1,0 +1,274 @@
+"""Observation preprocessing shared by the policy heads (``preprocess=argus|none|kyc|vista``).
+
+A preprocessor turns the raw multi-camera streams of a ``[B, T, ...]`` batch into the image views
+a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels):
+
+- :class:`NonePreprocess`: the raw camera images, one view per camera (classical DP).
+- :class:`ArgusPreprocess`: the ARGUS canonical render, one view (C = 3, or 4 with the mask).
+- :class:`KYCPreprocess`: KYC (Jiang et al. 2025): each raw image with its per-pixel Plücker ray
+  map (direction, moment; robot base frame) concatenated, C = 9.
+- :class:`VistaPreprocess`: VISTA-style (Tian et al. 2024) novel-view augmentation for the
+  fixed-viewpoint regime. VISTA uses ZeroNVS to synthesise the novel views; ZeroNVS is not
+  available here, so views are re-rendered from the simulator's depth with this project's point
+  splatter (:func:`argus.render.splat`). Training only; at inference it is the identity.
+
+Preprocessors are frozen (no parameters are trained) unless their layer says otherwise, and run
+inside the policy so that ``select_action`` takes raw environment observations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import Tensor, nn
+
+from policies.common import K_key, T_key, depth_key, gather_views, image_key
+
+__all__ = ["Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaPreprocess"]
+
+
+class Preprocess(nn.Module):
+    """Base class. Subclasses set ``name``, ``requires_calibration``, ``requires_depth``."""
+
+    name: str = "base"
+    requires_calibration: bool = False
+    requires_depth: bool = False
+    #: the head uses one encoder per view (False: one view, or a shared encoder)
+    separate_encoders: bool = True
+
+    def __init__(self, cameras: Sequence[str]) -> None:
+        super().__init__()
+        cameras = list(cameras)
+        if not cameras or not all(isinstance(c, str) and c for c in cameras):
+            raise ValueError(f"cameras must be a non-empty list of camera names (e.g. ['cam0', 'cam1']); got {cameras!r}")
+        self.cameras = cameras
+
+    def required_features(self) -> list[str]:
+        """Dataset feature keys this preprocessing needs."""
+        keys = [image_key(c) for c in self.cameras]
+        if self.requires_calibration:
+            keys += [k for c in self.cameras for k in (K_key(c), T_key(c))]
+        if self.requires_depth:
+            keys += [depth_key(c) for c in self.cameras]
+        return keys
+
+    def check_features(self, features: Mapping[str, object], dataset: str = "the dataset") -> None:
+        """ValueError if ``features`` (a dataset's feature dict) lacks what this preprocessing needs."""
+        missing = [k for k in self.required_features() if k not in features]
+        if missing:
+            what = []
+            if any(k.startswith("camera.") for k in missing):
+                what.append("per-frame camera calibration (camera.<cam>.K (9,), camera.<cam>.T_world_cam (16,))")
+            if any(k.startswith("observation.depth.") for k in missing):
+                what.append("depth (observation.depth.<cam>, metres)")
+            if any(k.startswith("observation.images.") for k in missing):
+                what.append("camera images")
+            have = sorted(k for k in features if k.startswith(("observation.", "camera.")))
+            raise ValueError(
+                f"preprocess={self.name} needs {' and '.join(what)} for cameras {self.cameras}; "
+                f"{dataset} lacks {missing}. It has {have}. "
+                + ("Use a dataset written by argus.bench.generate (it stores calibration and depth) or preprocess=none."
+                   if self.requires_calibration or self.requires_depth else "Check dataset.cameras.")
+            )
+
+    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
+        """Output view names -> ``(C, h, w)`` for raw images of ``image_size``."""
+        raise NotImplementedError
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        """``batch`` ``[B, T, ...]`` streams -> ``{"views": [B, T, N, C, h, w]}`` (plus head-specific extras)."""
+        raise NotImplementedError
+
+    def signature(self) -> dict:
+        """What identifies this preprocessing's outputs (for caches and checkpoint checks)."""
+        return {"name": self.name, "cameras": self.cameras}
+
+
+class NonePreprocess(Preprocess):
+    """The raw camera images, one view per camera."""
+
+    name = "none"
+
+    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
+        return {c: (3, *image_size) for c in self.cameras}
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        v = gather_views(batch, self.cameras, calibration=False, where=f"preprocess={self.name}")
+        return {"views": v["images"]}
+
+
+class KYCPreprocess(Preprocess):
+    """Raw images with per-pixel Plücker rays (direction d, moment o x d; robot base frame), C = 9."""
+
+    name = "kyc"
+    requires_calibration = True
+
+    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
+        return {c: (9, *image_size) for c in self.cameras}
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        from argus.geometry import plucker_rays
+
+        v = gather_views(batch, self.cameras, calibration=True, where=f"preprocess={self.name}")
+        img = v["images"]
+        rays = plucker_rays(v["K"], v["T_world_cam"], tuple(img.shape[-2:]))  # [B, T, V, 6, H, W]
+        return {"views": torch.cat([img, rays.to(img.dtype)], dim=3)}
+
+
+class ArgusPreprocess(Preprocess):
+    """The ARGUS canonical view: all cameras fused into one render from the canonical camera.
+
+    Args:
+        layer: an ``argus.ARGUS`` layer (reconstruction backend + canonical camera).
+        cameras: dataset camera names fed to the layer, in order.
+        use_depth: pass sensor depth to the layer (default: whatever its reconstruction needs).
+        append_mask: add the coverage mask as a 4th channel.
+    """
+
+    name = "argus"
+    requires_calibration = True
+    separate_encoders = False
+
+    def __init__(self, layer: nn.Module, cameras: Sequence[str], use_depth: bool | None = None, append_mask: bool = False) -> None:
+        super().__init__(cameras)
+        self.layer = layer
+        rec = getattr(layer, "reconstruction", None)
+        self.use_depth = bool(getattr(rec, "needs_depth", False)) if use_depth is None else bool(use_depth)
+        self.requires_depth = self.use_depth
+        self.append_mask = bool(append_mask)
+        for p in self.layer.parameters():
+            p.requires_grad_(False)
+
+    def train(self, mode: bool = True) -> ArgusPreprocess:
+        # The layer is frozen; keep it in eval mode (no dropout/BN updates) whatever the policy does.
+        super().train(mode)
+        self.layer.eval()
+        return self
+
+    def canonical_size(self) -> tuple[int, int]:
+        cam = getattr(self.layer, "canonical", None)
+        size = getattr(cam, "image_size", None)
+        if size is None:
+            raise ValueError("ArgusPreprocess: layer.canonical.image_size is needed to size the policy encoder")
+        return tuple(int(s) for s in size)  # type: ignore[return-value]
+
+    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
+        return {"canonical": (4 if self.append_mask else 3, *self.canonical_size())}
+
+    def run_layer(self, batch: Mapping[str, Tensor]):
+        """The layer's output for every (b, t): fields ``[B*T, ...]``; also returns (B, T)."""
+        v = gather_views(batch, self.cameras, calibration=True, depth=self.use_depth, where=f"preprocess={self.name}")
+        img = v["images"]
+        B, T, V = img.shape[:3]
+        flat = lambda x: None if x is None else x.flatten(0, 1)  # noqa: E731
+        with torch.no_grad():
+            out = self.layer(flat(img), flat(v["K"]), flat(v["T_world_cam"]), depth=flat(v["depth"]))
+        return out, B, T
+
+    def aligned_cloud(self, images: Tensor, K: Tensor, T_world_cam: Tensor, depth: Tensor | None):
+        """ARGUS's metric, world-frame cloud without the canonical render (reconstruction + alignment).
+
+        Args: ``images [B, V, 3, H, W]``, ``K [B, V, 3, 3]``, ``T_world_cam [B, V, 4, 4]``, ``depth [B, V, H, W]``.
+        Returns an :class:`argus.align.AlignedCloud` (``points [B, N, 3]``, ``mask [B, N]``, ``colors``).
+        """
+        from argus.align import align_to_world
+        from argus.layer import validate_views
+
+        L = self.layer
+        images, K, T_world_cam, depth = validate_views(images, K, T_world_cam, depth if self.use_depth else None)
+        with torch.no_grad():
+            rec = L.reconstruction(images, K, T_world_cam, depth)
+            return align_to_world(rec, T_world_cam, L.align_mode, L.conf_percentile, L.conf_threshold, L.workspace)
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        out, B, T = self.run_layer(batch)
+        x = out.image
+        if self.append_mask:
+            x = torch.cat([x, out.mask.to(x.dtype)], dim=1)
+        return {"views": x.reshape(B, T, 1, *x.shape[1:])}
+
+    def signature(self) -> dict:
+        sig = super().signature()
+        sig.update(use_depth=self.use_depth, append_mask=self.append_mask, layer=repr(self.layer))
+        return sig
+
+
+def _rot_about_axis(axis: Tensor, angle: Tensor) -> Tensor:
+    """Rodrigues rotation ``[B, 3, 3]`` about unit ``axis [B, 3]`` by ``angle [B]`` radians."""
+    x, y, z = axis.unbind(-1)
+    zero = torch.zeros_like(x)
+    Kx = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], -1).reshape(-1, 3, 3)
+    eye = torch.eye(3, dtype=axis.dtype, device=axis.device).expand_as(Kx)
+    s, c = angle.sin()[:, None, None], angle.cos()[:, None, None]
+    return eye + s * Kx + (1 - c) * (Kx @ Kx)
+
+
+class VistaPreprocess(NonePreprocess):
+    """VISTA-style novel-view augmentation (training only), from sensor depth and our splatter.
+
+    With probability ``p`` per (sample, camera), the T observation frames of that camera are
+    re-rendered, with the camera's own intrinsics, from one perturbed pose: an arc about the world
+    z axis through the point the camera looks at (``+-arc_deg``), an elevation change about the
+    camera's x axis (``+-elevation_deg``), and a small translation (``+-translate_m``). Actions are
+    unchanged; pixels nothing projects to are black. At inference (``eval()``) it is the identity.
+    """
+
+    name = "vista"
+    requires_calibration = True
+    requires_depth = True
+
+    def __init__(self, cameras: Sequence[str], p: float = 0.5, arc_deg: float = 30.0, elevation_deg: float = 10.0,
+                 translate_m: float = 0.03, splat_radius: float | None = None) -> None:
+        super().__init__(cameras)
+        if not 0.0 <= p <= 1.0:
+            raise ValueError(f"p must be a probability in [0, 1]; got {p}")
+        self.p, self.arc_deg, self.elevation_deg, self.translate_m = float(p), float(arc_deg), float(elevation_deg), float(translate_m)
+        self.splat_radius = splat_radius  # None: argus.render's default footprint
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        if not self.training or self.p == 0.0:
+            return super().forward(batch)
+        from argus.geometry import transform_points, unproject_depth
+        from argus.render import splat
+
+        v = gather_views(batch, self.cameras, calibration=True, depth=True, where=f"preprocess={self.name}")
+        img, K, T, depth = v["images"], v["K"], v["T_world_cam"], v["depth"]
+        B, Tn, V, _, H, W = img.shape
+        dev, dt = img.device, img.dtype
+        # One perturbation per (b, v), shared across the T frames.
+        do = torch.rand(B, V, device=dev) < self.p
+        if not bool(do.any()):
+            return {"views": img}
+        u = lambda: torch.rand(B * V, device=dev) * 2 - 1  # noqa: E731
+        arc, elev = u() * math.radians(self.arc_deg), u() * math.radians(self.elevation_deg)
+        trans = torch.stack([u(), u(), u()], -1) * self.translate_m
+        # Pivot: the point on the optical axis at the median valid depth of the first frame.
+        T0, d0 = T[:, 0].reshape(B * V, 4, 4), depth[:, 0].reshape(B * V, H * W)
+        valid0 = torch.isfinite(d0) & (d0 > 0)
+        med = torch.where(valid0, d0, torch.full_like(d0, float("nan"))).nanmedian(dim=1).values
+        med = torch.nan_to_num(med, nan=1.0)
+        pivot = T0[:, :3, 3] + med[:, None] * T0[:, :3, 2]
+        R_arc = _rot_about_axis(torch.tensor([0.0, 0.0, 1.0], device=dev).expand(B * V, 3), arc)
+        R_el = _rot_about_axis(T0[:, :3, 0], elev)
+        R = R_arc @ R_el
+        M = torch.eye(4, device=dev).repeat(B * V, 1, 1)  # world -> world motion
+        M[:, :3, :3] = R
+        M[:, :3, 3] = pivot - (R @ pivot[:, :, None])[..., 0] + trans
+        M = M[:, None].expand(B * V, Tn, 4, 4).reshape(B, V, Tn, 4, 4).transpose(1, 2)  # [B, T, V, 4, 4]
+        T_new = M @ T
+        pts = transform_points(T.flatten(0, 2), unproject_depth(depth.flatten(0, 2), K.flatten(0, 2)).reshape(-1, H * W, 3))
+        valid = (torch.isfinite(depth) & (depth > 0)).flatten(0, 2).reshape(-1, H * W)
+        cols = img.flatten(0, 2).reshape(-1, 3, H * W).transpose(1, 2)
+        sel = do[:, None, :].expand(B, Tn, V).reshape(-1)
+        rendered, _, _ = splat(pts[sel], cols[sel].contiguous(), K.flatten(0, 2)[sel], T_new.flatten(0, 2)[sel],
+                               (H, W), valid=valid[sel], **({} if self.splat_radius is None else {"radius": float(self.splat_radius)}))
+        out = img.flatten(0, 2).clone()
+        out[sel] = rendered.to(dt).clamp(0, 1)
+        return {"views": out.reshape(B, Tn, V, 3, H, W)}
+
+    def signature(self) -> dict:
+        sig = super().signature()
+        sig.update(p=self.p, arc_deg=self.arc_deg, elevation_deg=self.elevation_deg, translate_m=self.translate_m)
+        return sig

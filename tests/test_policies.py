@@ -1,0 +1,215 @@
+"""Policy heads: the loss falls on a tiny dataset, select_action shapes and frame, bad-input messages."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from conftest import compose_train
+
+from policies.training import build, train
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def smoke(data_dir, out_dir, *overrides: str):
+    return compose_train(["experiment=smoke", f"paths.data_dir={data_dir}", f"output_dir={out_dir}", "progress=false", *overrides])
+
+
+def env_obs(item: dict, t: int = -1) -> dict:
+    """A benchmark-env-like observation (unbatched, uint8 HWC images, flat calibration) from a dataset item."""
+    obs = {}
+    for k, v in item.items():
+        if k.endswith("_is_pad") or not k.startswith(("observation.", "camera.")):
+            continue
+        x = v[t]
+        if k.startswith("observation.images."):
+            x = (x.permute(1, 2, 0) * 255).round().to(torch.uint8)
+        obs[k] = x.numpy()
+    return obs
+
+
+@pytest.mark.parametrize("preprocess", ["none", "argus", "kyc"])
+def test_dp_loss_falls(synthetic_data_dir, tmp_path, preprocess):
+    out = train(smoke(synthetic_data_dir, tmp_path, f"preprocess={preprocess}", "steps=100", "save_freq=1000"))
+    first, last = np.mean(out["losses"][:10]), np.mean(out["losses"][-10:])
+    assert last < 0.65 * first, (preprocess, first, last)
+
+
+@pytest.mark.parametrize("preprocess", ["none", "argus", "kyc", "vista"])
+def test_dp_select_action_shapes(synthetic_data_dir, tmp_path, preprocess):
+    b = build(smoke(synthetic_data_dir, tmp_path, f"preprocess={preprocess}"))
+    policy, ds = b["policy"].eval(), b["dataset"]
+    cfg = b["policy_config"]
+    item = ds[5]
+    batch = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor)}
+    chunk = policy.predict_action_chunk(batch)
+    assert chunk.shape == (1, cfg.n_action_steps, 4)
+    policy.reset()
+    acts = [policy.select_action(env_obs(item)) for _ in range(cfg.n_action_steps + 1)]  # crosses a chunk boundary
+    assert all(a.shape == (1, 4) and torch.isfinite(a).all() for a in acts)
+    # training-mode forward on a real batch gives a finite scalar loss
+    policy.train()
+    loss, info = policy(batch)
+    assert loss.ndim == 0 and torch.isfinite(loss) and info["loss"] == pytest.approx(float(loss.detach()))
+
+
+def test_kyc_views_are_image_plus_plucker_rays(synthetic_data_dir, tmp_path):
+    from argus.geometry import plucker_rays
+
+    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=kyc"))
+    batch = {k: v[None] for k, v in b["dataset"][3].items() if isinstance(v, torch.Tensor)}
+    views = b["preprocess"](batch)["views"]
+    assert views.shape == (1, 2, 2, 9, 32, 32)  # [B, T, V, 3 + 6, H, W]
+    K = batch["camera.cam1.K"].reshape(1, 2, 3, 3)
+    T = batch["camera.cam1.T_world_cam"].reshape(1, 2, 4, 4)
+    torch.testing.assert_close(views[:, :, 1, 3:], plucker_rays(K, T, (32, 32)))
+    torch.testing.assert_close(views[:, :, 0, :3], batch["observation.images.cam0"])
+    # the encoders' first convolution takes the 9 channels; one encoder per camera
+    encs = b["policy"].model.rgb_encoder
+    assert len(encs) == 2 and all(e.backbone[0].in_channels == 9 for e in encs)
+
+
+def test_kyc_actions_are_relative_in_training_and_absolute_out(synthetic_data_dir, tmp_path):
+    """KYC trains on action - state (xyz); select_action adds the current state back (world frame)."""
+    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=kyc"))
+    policy, ds = b["policy"].eval(), b["dataset"]
+    assert policy.config.action_mode == "relative"
+    # the normaliser holds the range of action - state over every training chunk
+    for i in (0, 17, 45):
+        item = ds[i]
+        rel = item["action"][:, :3] - item["observation.state"][-1, :3]
+        assert bool((rel >= policy.action_norm.vmin[:3] - 1e-6).all() and (rel <= policy.action_norm.vmax[:3] + 1e-6).all())
+    # whatever (normalised, relative) chunk the sampler returns, the env gets it plus the current state
+    H, A = policy.config.horizon, 4
+    policy.model.conditional_sample = lambda B, global_cond=None, generator=None, noise=None: torch.zeros(B, H, A)
+    item = ds[30]
+    policy.reset()
+    a = policy.select_action(env_obs(item))[0]
+    mid = policy.action_norm.unnormalize(torch.zeros(A))
+    state = item["observation.state"][-1]
+    torch.testing.assert_close(a[:3], mid[:3] + state[:3])
+    torch.testing.assert_close(a[3:], mid[3:])  # gripper stays absolute
+    # the training target is relative: the loss sees action - state (normalised)
+    batch = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor)}
+    seen = {}
+    policy.model.compute_loss = lambda inputs: seen.setdefault("a", inputs["action"]).sum() * 0
+    policy(batch)
+    want = policy.action_norm.normalize(batch["action"] - torch.cat([state[:3], torch.zeros(1)]))
+    torch.testing.assert_close(seen["a"], want)
+
+
+def test_vista_rerenders_views_in_training_only(synthetic_data_dir, tmp_path):
+    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=vista", "preprocess.p=1.0"))
+    pre = b["preprocess"]
+    batch = {k: v[None] for k, v in b["dataset"][8].items() if isinstance(v, torch.Tensor)}
+    raw = torch.stack([batch["observation.images.cam0"], batch["observation.images.cam1"]], 2)
+    pre.eval()
+    torch.testing.assert_close(pre(batch)["views"], raw)
+    pre.train()
+    torch.manual_seed(0)
+    aug = pre(batch)["views"]
+    assert aug.shape == raw.shape and float(aug.min()) >= 0 and float(aug.max()) <= 1
+    assert float((aug - raw).abs().mean()) > 0.01  # a different viewpoint
+    # zero perturbation re-renders the same view (splatting its own depth back)
+    pre.arc_deg = pre.elevation_deg = pre.translate_m = 0.0
+    same = pre(batch)["views"]
+    assert float((same - raw).abs().mean()) < 0.03
+
+
+# ------------------------------------------------------------------------------ bad input
+@pytest.mark.parametrize("preprocess", ["argus", "kyc"])
+def test_dataset_without_calibration_is_a_clear_error(synthetic_data_dir, tmp_path, preprocess):
+    cfg = smoke(synthetic_data_dir, tmp_path, f"preprocess={preprocess}", f"dataset.root={synthetic_data_dir / 'nocalib'}",
+                "dataset.repo_id=argus/nocalib")
+    with pytest.raises(ValueError, match=rf"preprocess={preprocess} needs .*calibration.*camera\.cam0\.K"):
+        build(cfg)
+
+
+def test_none_preprocess_trains_without_calibration(synthetic_data_dir, tmp_path):
+    cfg = smoke(synthetic_data_dir, tmp_path, "preprocess=none", f"dataset.root={synthetic_data_dir / 'nocalib'}",
+                "dataset.repo_id=argus/nocalib", "steps=2")
+    assert len(train(cfg)["losses"]) == 2
+
+
+def test_missing_dataset_and_camera_messages(synthetic_data_dir, tmp_path):
+    with pytest.raises(ValueError, match=r"dataset.root must be a LeRobot dataset.*argus.bench.generate"):
+        build(smoke(synthetic_data_dir, tmp_path, "dataset=bench"))
+    with pytest.raises(ValueError, match=r"lacks \['observation.images.cam7'\].*Check dataset.cameras"):
+        build(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "dataset.cameras=[cam0,cam7]"))
+
+
+def test_bad_batches_and_observations(synthetic_data_dir, tmp_path):
+    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=argus"))
+    policy = b["policy"]
+    item = b["dataset"][4]
+    batch = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor)}
+    with pytest.raises(ValueError, match=r"batch is missing \['camera.cam1.T_world_cam'\]"):
+        policy({k: v for k, v in batch.items() if k != "camera.cam1.T_world_cam"})
+    with pytest.raises(ValueError, match=r"action must be \[B, horizon=16, 4\]; got \[1, 8, 4\]"):
+        policy({**batch, "action": batch["action"][:, :8]})
+    with pytest.raises(ValueError, match=r"camera.cam0.K must be \[B, T, 9\]"):
+        policy({**batch, "camera.cam0.K": batch["camera.cam0.K"][..., :4]})
+    obs = env_obs(item)
+    del obs["observation.state"]
+    with pytest.raises(ValueError, match=r"select_action\(obs\): batch is missing \['observation.state'\]"):
+        policy.select_action(obs)
+    bad = env_obs(item)
+    bad["observation.images.cam0"] = bad["observation.images.cam0"][..., :2]
+    with pytest.raises(ValueError, match=r"observation.images.cam0: uint8 images must be \[..., H, W, 3\]"):
+        policy.select_action(bad)
+
+
+# ------------------------------------------------------------------------------ 3D Diffuser Actor
+def dda(data_dir, out_dir, *overrides: str):
+    return compose_train(["experiment=smoke_dda", f"paths.data_dir={data_dir}", f"output_dir={out_dir}", "progress=false", *overrides])
+
+
+@pytest.mark.parametrize("preprocess", ["none", "argus"])
+def test_dda_loss_falls(synthetic_data_dir, tmp_path, preprocess):
+    out = train(dda(synthetic_data_dir, tmp_path, f"preprocess={preprocess}", "steps=60", "save_freq=1000"))
+    first, last = np.mean(out["losses"][:10]), np.mean(out["losses"][-10:])
+    assert last < 0.75 * first, (preprocess, first, last)
+
+
+def test_dda_select_action_shapes_and_bad_preprocess(synthetic_data_dir, tmp_path):
+    b = build(dda(synthetic_data_dir, tmp_path, "preprocess=none"))
+    policy, ds = b["policy"].eval(), b["dataset"]
+    item = ds[9]
+    batch = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor)}
+    chunk = policy.predict_action_chunk(batch)
+    assert chunk.shape == (1, 8, 4) and set(chunk[..., 3].unique().tolist()) <= {0.0, 1.0}
+    policy.reset()
+    acts = [policy.select_action(env_obs(item)) for _ in range(9)]
+    assert all(a.shape == (1, 4) and torch.isfinite(a).all() for a in acts)
+    with pytest.raises(ValueError, match=r"policy=dda needs preprocess=none .* or preprocess=argus"):
+        build(dda(synthetic_data_dir, tmp_path, "preprocess=kyc"))
+    obs = env_obs(item)
+    del obs["observation.depth.cam1"]
+    with pytest.raises(ValueError, match=r"missing \['observation.depth.cam1'\]"):
+        policy.select_action(obs)
+
+
+def test_farthest_point_sampling_and_rotary_relativity():
+    from policies.dda.modeling_dda import RotaryAttention, farthest_point_sample, sixd_to_yaw, yaw_to_6d
+
+    g = torch.Generator().manual_seed(0)
+    pts = torch.rand(2, 200, 3, generator=g)
+    mask = torch.ones(2, 200, dtype=torch.bool)
+    mask[1, 50:] = False
+    idx = farthest_point_sample(pts, mask, 16)
+    assert idx.shape == (2, 16) and bool(mask.gather(1, idx).all())
+    assert len(set(idx[0].tolist())) == 16
+    # FPS spreads out: its min pairwise distance beats a random subset's
+    sel = pts[0, idx[0]]
+    rnd = pts[0, torch.randperm(200, generator=g)[:16]]
+    md = lambda x: torch.pdist(x).min()  # noqa: E731
+    assert md(sel) > md(rnd)
+    # 3D rotary attention depends on relative positions only: translating everything changes nothing
+    att = RotaryAttention(24, 2)
+    x, c = torch.randn(1, 5, 24, generator=g), torch.randn(1, 7, 24, generator=g)
+    xp, cp = torch.randn(1, 5, 3, generator=g), torch.randn(1, 7, 3, generator=g)
+    shift = torch.tensor([0.3, -0.2, 0.5])
+    torch.testing.assert_close(att(x, xp, c, cp), att(x, xp + shift, c, cp + shift), atol=1e-5, rtol=1e-4)
+    yaw = torch.tensor([-3.0, -1.0, 0.0, 0.5, 3.1])
+    torch.testing.assert_close(sixd_to_yaw(yaw_to_6d(yaw)), yaw)

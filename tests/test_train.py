@@ -1,0 +1,138 @@
+"""train.py: exact resume, atomic checkpoints, config mismatch and CLI error messages."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from conftest import REPO, compose_train
+
+from policies.training import TrainingInterrupted, atomic_torch_save, load_checkpoint, train
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def smoke(data_dir, out_dir, *overrides: str):
+    return compose_train(["experiment=smoke", f"paths.data_dir={data_dir}", f"output_dir={out_dir}", "progress=false", *overrides])
+
+
+def losses(run_dir: Path) -> list[float]:
+    return [json.loads(ln)["loss"] for ln in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_resume_reproduces_the_loss_curve(synthetic_data_dir, tmp_path):
+    # 10 steps; 6 batches per epoch (96 frames... / 16) so the run crosses an epoch boundary
+    common = ["preprocess=argus", "steps=10", "batch_size=16", "ema.enabled=true"]
+    full = train(smoke(synthetic_data_dir, tmp_path / "full", *common, "save_freq=100"))
+    # killed after step 7, last checkpoint at step 4, then resumed
+    with pytest.raises(TrainingInterrupted):
+        train(smoke(synthetic_data_dir, tmp_path / "cut", *common, "save_freq=4", "debug.interrupt_after_step=7"))
+    assert load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")["step"] == 4
+    train(smoke(synthetic_data_dir, tmp_path / "cut", *common, "save_freq=4", "resume=true"))
+    assert losses(tmp_path / "cut") == losses(tmp_path / "full") == full["losses"]
+    a = load_checkpoint(tmp_path / "full" / "checkpoints" / "last.pt")
+    b = load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")
+    for k in a["model"]:
+        torch.testing.assert_close(a["model"][k], b["model"][k], rtol=0, atol=0)
+    for x, y in zip(a["ema"]["shadow_params"], b["ema"]["shadow_params"]):
+        torch.testing.assert_close(x, y, rtol=0, atol=0)
+
+
+def test_checkpoint_contents_and_atomic_write(synthetic_data_dir, tmp_path):
+    train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2"))
+    ck = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert {"model", "optimizer", "scheduler", "ema", "rng", "signature", "config", "epoch", "batch_in_epoch"} <= set(ck)
+    assert ck["step"] == 2 and ck["signature"]["preprocess"]["_target_"] == "policies.preprocess.NonePreprocess"
+    assert not [p for p in (tmp_path / "checkpoints").iterdir() if p.name != "last.pt"]  # no temp files left
+    # a failing save leaves the previous checkpoint intact
+    path = tmp_path / "checkpoints" / "last.pt"
+    before = path.read_bytes()
+
+    class Boom:
+        def __reduce__(self):
+            raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        atomic_torch_save({"x": Boom()}, path)
+    assert path.read_bytes() == before
+
+
+def test_resume_with_another_config_is_a_clear_error(synthetic_data_dir, tmp_path):
+    train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2"))
+    with pytest.raises(ValueError, match=r"trained with another config.*preprocess._target_"):
+        train(smoke(synthetic_data_dir, tmp_path, "preprocess=kyc", "steps=4", "resume=true"))
+    with pytest.raises(ValueError, match=r"trained with another config.*policy.down_dims"):
+        train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "policy.down_dims=[16,32]", "steps=4", "resume=true"))
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match=r"junk.pt could not be read"):
+        train(smoke(synthetic_data_dir, tmp_path / "x", "preprocess=none", f"checkpoint_path={tmp_path / 'junk.pt'}"))
+
+
+def _run(args: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "ARGUS_LOG_DIR": str(cwd / "outputs"), "HYDRA_FULL_ERROR": "0"}
+    return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_cli_unknown_override_and_bad_dataset_messages(synthetic_data_dir, tmp_path):
+    r = _run(["train.py", "experiment=smoke", "polcy=dp"], tmp_path)
+    assert r.returncode != 0
+    assert "Could not override 'polcy'" in r.stderr and "Traceback" not in r.stderr
+    r = _run(["train.py", "experiment=smoke", "preprocess=kyc", f"paths.data_dir={synthetic_data_dir}",
+              f"dataset.root={synthetic_data_dir / 'nocalib'}", "dataset.repo_id=argus/nocalib"], tmp_path)
+    assert r.returncode == 2
+    assert "error: preprocess=kyc needs per-frame camera calibration" in r.stderr and "Traceback" not in r.stderr
+    r = _run(["train.py", "experiment=smoke", "preprocess=nonexistent"], tmp_path)
+    assert r.returncode != 0 and "preprocess" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_multirun_sweep_with_the_basic_launcher(synthetic_data_dir, tmp_path):
+    r = _run(["train.py", "-m", "experiment=smoke", "preprocess=argus,none,kyc", "seed=0,1", "steps=2",
+              f"paths.data_dir={synthetic_data_dir}", "progress=false"], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    ckpts = sorted((tmp_path / "outputs" / "multirun").glob("*/*/checkpoints/last.pt"))
+    assert len(ckpts) == 6
+    names = sorted(p.parents[1].name for p in ckpts)
+    assert any("preprocess=kyc" in n and "seed=1" in n for n in names)
+
+
+def test_cli_train_then_eval_on_the_benchmark(bench_dataset_root, tmp_path):
+    """The quick-start path: train.py (ARGUS, small run) -> checkpoint -> eval.py table + videos."""
+    run = tmp_path / "run"
+    r = _run(["train.py", "experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+              "dataset.canonical.image_size=[32,32]", "steps=3", "progress=false", f"hydra.run.dir={run}"], tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    ev = tmp_path / "eval"
+    r = _run(["eval.py", f"checkpoint={run / 'checkpoints' / 'last.pt'}", "env.regions=[a,c]", "env.episodes_per_region=1",
+              "env.max_steps=3", "device=cpu", "progress=false", f"hydra.run.dir={ev}"], tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads((ev / "results.json").read_text())
+    assert set(res["successes"]) == {"a", "c"} and res["episodes_per_region"] == 1
+    assert "| dp_argus (pick_place) |" in (ev / "results.md").read_text()
+    assert sorted(p.name for p in (ev / "videos").iterdir()) == ["pick_place_a_0.mp4", "pick_place_c_0.mp4"]
+
+
+def test_eval_refuses_a_checkpoint_of_another_layout(synthetic_data_dir, tmp_path):
+    from policies.evaluation import evaluate_checkpoint, load_policy
+
+    train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=1"))
+    ck = tmp_path / "checkpoints" / "last.pt"
+    policy, _ = load_policy(ck)  # rebuilds from the stored config, EMA weights
+    assert not policy.training
+    cfg = {"checkpoint": str(ck), "device": "cpu", "use_ema": True, "out_dir": str(tmp_path / "ev"), "method": None,
+           "env": {"task": "pick_place", "regions": ["a"], "episodes_per_region": 1, "seed": 0}}
+    with pytest.raises(ValueError, match=r"uses 5/5 \(x, y, z, yaw, gripper\)"):
+        evaluate_checkpoint(cfg)
+    with pytest.raises(ValueError, match=r"checkpoint must be an existing file"):
+        evaluate_checkpoint({**cfg, "checkpoint": str(tmp_path / "nope.pt")})
+
+
+def test_wandb_logger_disabled_mode(synthetic_data_dir, tmp_path):
+    out = train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2", "logger=wandb", "logger.mode=disabled", "log_freq=1"))
+    assert len(out["losses"]) == 2
+    with pytest.raises(ValueError, match=r"logger.mode must be 'online', 'offline' or 'disabled'; got 'sometimes'"):
+        train(smoke(synthetic_data_dir, tmp_path / "b", "preprocess=none", "steps=1", "logger=wandb", "logger.mode=sometimes"))
