@@ -1,0 +1,470 @@
+"""Tests of the MuJoCo viewpoint benchmark (argus.bench)."""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import argus.bench  # noqa: F401  (registers the gym ids, picks MUJOCO_GL)
+from argus.bench.cameras import (
+    BAND,
+    FIXED_POSES,
+    REGIONS,
+    CameraPose,
+    CameraSampler,
+    regions_azimuth_span,
+    spherical_coords,
+)
+from argus.bench.env import ENV_IDS, TabletopEnv
+from argus.bench.tasks import TASKS
+from argus.geometry import transform_points, unproject_depth
+
+import mujoco  # noqa: E402
+
+logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
+
+
+def _run_expert(env: TabletopEnv, seed: int, cameras="fixed") -> bool:
+    env.reset(seed=seed, options={"cameras": cameras})
+    expert = env.expert()
+    info = {"is_success": False}
+    while not expert.done:
+        _, _, _, _, info = env.step(expert.act())
+    for _ in range(4):
+        if info["is_success"]:
+            break
+        _, _, _, _, info = env.step(expert.actions[-1])
+    return bool(info["is_success"])
+
+
+def _surface_distance(model: mujoco.MjModel, data: mujoco.MjData, gid: int, pts: np.ndarray) -> np.ndarray | None:
+    """Unsigned distance of world points to the (exactly rendered) surface of a box or plane geom."""
+    loc = (pts - data.geom_xpos[gid]) @ data.geom_xmat[gid].reshape(3, 3)
+    t = model.geom_type[gid]
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        q = np.abs(loc) - model.geom_size[gid]
+        return np.abs(np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0))
+    if t == mujoco.mjtGeom.mjGEOM_PLANE:
+        return np.abs(loc[:, 2])
+    return None  # cylinders are tessellated by the renderer: not an exact analytic surface
+
+
+# ---------------------------------------------------------------------------------------------
+# cameras and depth
+
+
+@pytest.mark.parametrize(
+    "task,cameras,size", [("pick_place", "a", (64, 64)), ("stack", "e", (64, 64)), ("pick_place", "diverse", (48, 80))]
+)
+def test_depth_unprojects_onto_true_surfaces(task, cameras, size):
+    env = TabletopEnv(task, image_size=size, cameras=cameras)
+    obs, _ = env.reset(seed=3)
+    m, d = env.model, env.data
+    try:
+        for i, cam in enumerate(("cam0", "cam1")):
+            T = obs[f"camera.{cam}.T_world_cam"].reshape(4, 4).astype(np.float64)
+            K = obs[f"camera.{cam}.K"].reshape(3, 3).astype(np.float64)
+            # the reported pose is MuJoCo's camera, converted from its -z-forward/+y-up frame
+            np.testing.assert_allclose(T[:3, 3], d.cam_xpos[i], atol=1e-6)
+            np.testing.assert_allclose(T[:3, :3] @ np.diag([1.0, -1.0, -1.0]), d.cam_xmat[i].reshape(3, 3), atol=1e-6)
+            np.testing.assert_allclose(K, [[K[0, 0], 0, size[1] / 2], [0, K[0, 0], size[0] / 2], [0, 0, 1]])
+            depth = obs[f"observation.depth.{cam}"]
+            assert depth.shape == size and depth.dtype == np.float32
+            seg = env.renderer.segmentation(d, cam)
+            pts = unproject_depth(torch.from_numpy(depth).double(), torch.from_numpy(K))
+            pw = transform_points(torch.from_numpy(T), pts.reshape(-1, 3)).numpy().reshape(*size, 3)
+            valid = depth > 0
+            assert valid.mean() > 0.5
+            checked, objects = 0, 0
+            for gid in np.unique(seg[valid]):
+                if gid < 0:
+                    continue
+                mask = valid & (seg == gid)
+                dist = _surface_distance(m, d, int(gid), pw[mask])
+                if dist is None:
+                    continue
+                assert dist.max() < 5e-4, f"{m.geom(int(gid)).name}: {dist.max() * 1e3:.3f} mm off its surface"
+                checked += int(mask.sum())
+                objects += m.geom(int(gid)).name.startswith(("cube", "bowl"))
+            assert checked > 0.5 * valid.sum() and objects >= 1
+    finally:
+        env.close()
+
+
+def test_regions_span_and_sampling():
+    assert set(REGIONS) == {"a", "b", "c", "d", "e"}
+    assert REGIONS["a"].azimuth == 0.0  # head of the table: +x end, facing the robot base
+    assert regions_azimuth_span() >= 135.0
+    covered = sum(2 * r.half_azimuth for r in REGIONS.values())  # disjoint ellipses
+    assert covered >= 135.0
+    rng = np.random.default_rng(0)
+    for reg in REGIONS.values():
+        for _ in range(50):
+            az, el, dist = reg.sample(rng)
+            assert reg.contains(az, el) and BAND.contains(az, el)
+            assert reg.distance[0] <= dist <= reg.distance[1]
+        for _ in range(20):
+            pair = reg.sample_pair(rng)
+            assert len(pair) == 2
+            for p in pair:
+                az, el, dist = spherical_coords(np.asarray(p.eye) - np.asarray(p.target))
+                assert reg.contains(az, el)
+                T = p.T_world_cam()
+                fwd = T[:3, 2]
+                to_tgt = np.asarray(p.target) - T[:3, 3]
+                np.testing.assert_allclose(fwd, to_tgt / np.linalg.norm(to_tgt), atol=1e-9)
+                assert np.linalg.norm(np.asarray(p.target)[:2] - np.array([0.5, 0.0])) < 0.05
+                assert fwd[2] < 0  # looking down at the table
+    for p in FIXED_POSES:
+        az, el, _ = p.spherical()
+        assert REGIONS["a"].contains(az, el)
+    a = CameraSampler("fixed").sample(rng)
+    assert [q.eye for q in a] == [q.eye for q in FIXED_POSES]
+    div = [CameraSampler("diverse").sample(rng) for _ in range(30)]
+    azs = [p.spherical()[0] for pair in div for p in pair]
+    assert max(azs) - min(azs) > 135.0  # the diverse band covers all regions
+    with pytest.raises(ValueError, match="cameras must be one of"):
+        CameraSampler("z")
+    with pytest.raises(ValueError, match="eye"):
+        CameraPose(eye=(0.5, 0.0, 1.0), target=(0.5, 0.0, 0.0))
+
+
+def test_camera_poses_can_be_set_exactly():
+    env = TabletopEnv("stack", image_size=32, obs_mode="rgb")
+    poses = [CameraPose((1.1, 0.3, 0.5)), CameraPose.from_spherical(100.0, 30.0, 0.7)]
+    obs, _ = env.reset(seed=0, options={"cameras": poses})
+    for n, p in zip(("cam0", "cam1"), poses):
+        np.testing.assert_allclose(obs[f"camera.{n}.T_world_cam"].reshape(4, 4), p.T_world_cam(), atol=1e-6)
+    assert "observation.depth.cam0" not in obs and obs["observation.images.cam0"].shape == (32, 32, 3)
+    env.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# experts and the environment
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_success_small_sample(task):
+    # Deterministic given the seeds (no flakiness). 100/100 per task were measured on 100 seeds
+    # (see the slow test); 9/10 is the bound a 95%-successful expert passes with >= 91% chance.
+    env = TabletopEnv(task, obs_mode="state")
+    ok = sum(_run_expert(env, seed) for seed in range(10))
+    assert ok >= 9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_success_100_episodes(task):
+    env = TabletopEnv(task, obs_mode="state")
+    ok = sum(_run_expert(env, 1000 + seed) for seed in range(100))
+    assert ok >= 95
+
+
+def test_success_needs_the_task_done():
+    env = TabletopEnv("pick_place", obs_mode="state")
+    _, info = env.reset(seed=0)
+    assert not info["is_success"]
+    for _ in range(5):  # hovering does not succeed
+        _, r, term, trunc, info = env.step(np.array([0.5, 0.0, 0.2, 0.0, 0.0], np.float32))
+    assert not info["is_success"] and r == 0.0 and not term
+
+
+def test_env_is_deterministic_given_the_seed():
+    env = TabletopEnv("stack", image_size=32, cameras="c")
+    runs = []
+    for _ in range(2):
+        obs, info = env.reset(seed=11)
+        expert = env.expert()
+        traj = [obs]
+        for _ in range(12):
+            obs, *_ = env.step(expert.act())
+            traj.append(obs)
+        runs.append(traj)
+    for a, b in zip(*runs):
+        assert a.keys() == b.keys()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    other, _ = env.reset(seed=12)
+    assert not np.array_equal(other["observation.state"], runs[0][0]["observation.state"])
+    assert not np.array_equal(other["camera.cam0.T_world_cam"], runs[0][0]["camera.cam0.T_world_cam"])
+    # object and camera streams can be fixed separately
+    o1, i1 = env.reset(options={"cameras": "b", "object_seed": 5, "camera_seed": 1})
+    o2, i2 = env.reset(options={"cameras": "d", "object_seed": 5, "camera_seed": 2})
+    np.testing.assert_array_equal(i1["objects"]["cube_top"], i2["objects"]["cube_top"])
+    assert not np.array_equal(o1["camera.cam0.T_world_cam"], o2["camera.cam0.T_world_cam"])
+    env.close()
+
+
+def test_gym_registration_and_spaces():
+    for task, env_id in ENV_IDS.items():
+        env = gym.make(env_id, image_size=24, cameras="a")
+        obs, info = env.reset(seed=0)
+        assert env.observation_space.contains(obs), task
+        assert "is_success" in info
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs) and "is_success" in info
+        env.close()
+
+
+def test_bad_inputs_raise_value_errors():
+    with pytest.raises(ValueError, match="task must be one of"):
+        TabletopEnv("towel")
+    with pytest.raises(ValueError, match="image_size"):
+        TabletopEnv("stack", image_size=(1, 2, 3))
+    env = TabletopEnv("stack", obs_mode="state")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be 5"):
+        env.step(np.zeros(4))
+    with pytest.raises(ValueError, match="options"):
+        env.reset(options={"camera": "a"})
+    with pytest.raises(ValueError, match="cameras must be one of"):
+        env.reset(options={"cameras": "north"})
+
+
+# ---------------------------------------------------------------------------------------------
+# datasets
+
+
+def test_generate_dataset_round_trip(tmp_path):
+    from lerobot.datasets import LeRobotDataset
+
+    from argus.bench.dataset import generate, record_demo
+    from argus.bench.generate import parse_args
+
+    root = tmp_path / "ds"
+    cfg = parse_args(
+        [
+            "task=pick_place",
+            "regime=diverse",
+            "episodes=2",
+            f"root={root}",
+            "image_size=32",
+            "seed=4",
+            "workers=0",
+            "progress=false",
+        ]
+    )
+    summary = generate(cfg)
+    assert summary["frames"] > 40 and (root / "meta" / "argus_bench.json").is_file()
+    assert not (tmp_path / ".ds.incomplete").exists()
+
+    ds = LeRobotDataset(
+        cfg.resolved_repo_id,
+        root=root,
+        depth_output_unit="m",
+        delta_timestamps={
+            "observation.images.cam0": [-0.1, 0.0],
+            "observation.state": [-0.2, -0.1, 0.0],
+            "action": [0.0, 0.1, 0.2, 0.3],
+        },
+    )
+    assert ds.num_episodes == 2 and ds.fps == 10 and len(ds) == summary["frames"]
+    feats = ds.meta.features
+    for cam in ("cam0", "cam1"):
+        assert feats[f"observation.images.{cam}"]["shape"] == (32, 32, 3)
+        assert feats[f"observation.depth.{cam}"]["info"]["is_depth_map"] is True
+        for key, shape in ((f"camera.{cam}.T_world_cam", (16,)), (f"camera.{cam}.K", (9,))):
+            assert feats[key]["dtype"] == "float32" and tuple(feats[key]["shape"]) == shape
+            assert "OpenCV" in feats[key]["info"]["convention"] or "intrinsics" in feats[key]["info"]["convention"]
+    assert feats["observation.state"]["names"][:3] == ["ee_x", "ee_y", "ee_z"]
+    item = ds[3]
+    assert item["observation.images.cam0"].shape == (2, 3, 32, 32)
+    assert item["observation.state"].shape == (3, 5) and item["action"].shape == (4, 5)
+    assert item["task"] == "pick up the red cube and place it in the bowl"
+
+    # frames are bit-exact re-simulations of the recorded seeds (lossless PNG/TIFF, float32)
+    meta = json.loads((root / "meta" / "argus_bench.json").read_text())
+    env = TabletopEnv("pick_place", image_size=32)
+    plain = LeRobotDataset(cfg.resolved_repo_id, root=root, depth_output_unit="m")
+    for ep in meta["episodes"]:
+        frames, ok = record_demo(env, ep["seed"], "diverse")
+        assert ok and len(frames) == ep["length"]
+        start = int(ds.meta.episodes[ep["episode"]]["dataset_from_index"])
+        for t in (0, len(frames) - 1):
+            got = plain[start + t]
+            rgb = (got["observation.images.cam1"].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+            np.testing.assert_array_equal(rgb, frames[t]["observation.images.cam1"])
+            np.testing.assert_array_equal(got["observation.depth.cam0"][0].numpy(), frames[t]["observation.depth.cam0"])
+            for key in ("camera.cam0.T_world_cam", "camera.cam1.K", "observation.state", "action"):
+                np.testing.assert_array_equal(got[key].numpy(), frames[t][key], err_msg=key)
+        T = plain[start]["camera.cam1.T_world_cam"].numpy().reshape(4, 4)
+        np.testing.assert_allclose(T[:3, 3], ep["cameras"][1]["eye"], atol=1e-6)
+    env.close()
+
+    # a second identical request is a no-op; a different one into the same root is refused
+    assert generate(cfg)["frames"] == summary["frames"]
+    with pytest.raises(ValueError, match="overwrite"):
+        generate(
+            parse_args(["task=stack", "episodes=1", f"root={root}", "image_size=32", "workers=0", "progress=false"])
+        )
+
+
+def test_interrupted_generation_leaves_no_corrupt_dataset(tmp_path):
+    from lerobot.datasets import LeRobotDataset
+
+    from argus.bench.dataset import generate
+    from argus.bench.generate import parse_args
+
+    root = tmp_path / "ds"
+    args = ["task=stack", "regime=fixed", "episodes=2", f"root={root}", "image_size=24", "workers=0", "progress=false"]
+
+    def boom(i):
+        if i == 0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        generate(parse_args(args), on_episode=boom)
+    assert not root.exists() and not (tmp_path / ".ds.incomplete").exists()
+
+    # a hard kill (SIGKILL, power loss) leaves the hidden temp dir behind: the next run restarts cleanly
+    leftover = tmp_path / ".ds.incomplete"
+    (leftover / "data").mkdir(parents=True)
+    (leftover / "data" / "half-written.parquet").write_bytes(b"PAR1 garbage")
+    summary = generate(parse_args(args))
+    assert not leftover.exists()
+    ds = LeRobotDataset("argus/bench_stack_fixed", root=root)
+    assert ds.num_episodes == 2 and len(ds) == summary["frames"]
+
+    # overwrite swaps the complete new copy in
+    summary2 = generate(parse_args([*args[:2], "episodes=1", *args[3:], "overwrite=true"]))
+    assert LeRobotDataset("argus/bench_stack_fixed", root=root).num_episodes == 1 == len(summary2["episodes"])
+
+
+def test_cli_help_lists_tasks(capsys):
+    from argus.bench.generate import main, parse_args
+
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for t in TASKS:
+        assert t in out
+    assert "regime" in out and "image_size" in out
+    with pytest.raises(ValueError, match="unknown option"):
+        parse_args(["tasks=stack"])
+    with pytest.raises(ValueError, match="regime must be one of"):
+        parse_args(["regime=random"])
+    with pytest.raises(ValueError, match="episodes must be an integer"):
+        parse_args(["episodes=ten"])
+    assert main(["task=nope"]) == 2
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluation
+
+
+def test_evaluation_helper(tmp_path):
+    from argus.bench.evaluate import EvalResult, ExpertPolicy, evaluate_policy, markdown_table
+
+    env = TabletopEnv("pick_place", image_size=32)
+    seen = {}
+
+    class Spy(ExpertPolicy):
+        def select_action(self, observation):
+            seen.update({k: (tuple(v.shape), v.dtype) for k, v in observation.items() if torch.is_tensor(v)})
+            seen["task"] = observation["task"]
+            return super().select_action(observation)
+
+    res = evaluate_policy(
+        Spy(env),
+        "pick_place",
+        regions=("a", "e"),
+        episodes_per_region=2,
+        env=env,
+        out_dir=tmp_path,
+        method="expert",
+        canonical_view=lambda o: o["observation.images.cam0"],
+        progress=False,
+    )
+    assert res.successes == {"a": 2, "e": 2} and res.mean() == 100.0 and res.stderr() == 0.0
+    assert seen["observation.images.cam0"] == ((1, 3, 32, 32), torch.float32)
+    assert seen["observation.depth.cam1"] == ((1, 1, 32, 32), torch.float32)
+    assert seen["observation.state"] == ((1, 5), torch.float32)
+    assert seen["camera.cam0.T_world_cam"] == ((1, 16), torch.float32) and seen["camera.cam1.K"] == (
+        (1, 9),
+        torch.float32,
+    )
+    assert seen["task"] == ["pick up the red cube and place it in the bowl"]
+    assert json.loads((tmp_path / "results.json").read_text())["successes"] == {"a": 2, "e": 2}
+    assert "| (a) | (e) |" in (tmp_path / "results.md").read_text()
+    assert len(res.videos) == 2 and all((tmp_path / "videos").glob("*"))
+    # same object configuration k in every region, different cameras
+    ep = {(e["region"], e["k"]): e for e in res.episodes}
+    assert (
+        ep["a", 0]["object_seed"] == ep["e", 0]["object_seed"]
+        and ep["a", 0]["camera_seed"] != ep["e", 0]["camera_seed"]
+    )
+
+    r = EvalResult("stack", "m", 10, {"a": 10, "b": 8, "c": 6, "d": 4, "e": 2})
+    assert r.mean() == pytest.approx(60.0)
+    assert r.stderr() == pytest.approx(np.std([100, 80, 60, 40, 20], ddof=1) / np.sqrt(5))
+    table = markdown_table([r, res])
+    assert table.splitlines()[2] == "| m (stack) | 10/10 | 8/10 | 6/10 | 4/10 | 2/10 | 60.0 ± 14.1 |"
+
+    class Idle:
+        def reset(self):
+            pass
+
+        def select_action(self, obs):
+            return torch.tensor([[0.5, 0.0, 0.2, 0.0, 0.0]])
+
+    idle = evaluate_policy(
+        Idle(), "pick_place", regions=("b",), episodes_per_region=1, env=env, max_steps=3, progress=False
+    )
+    assert idle.successes == {"b": 0}
+    with pytest.raises(ValueError, match="regions"):
+        evaluate_policy(Idle(), "pick_place", regions=("z",), env=env)
+    env.close()
+
+
+@pytest.mark.slow
+def test_sigkill_mid_generation_then_restart(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from lerobot.datasets import LeRobotDataset
+
+    root = tmp_path / "ds"
+    args = [
+        sys.executable,
+        "-m",
+        "argus.bench.generate",
+        "task=pick_place",
+        "regime=fixed",
+        f"root={root}",
+        "image_size=32",
+        "workers=0",
+        "progress=false",
+    ]
+    proc = subprocess.Popen([*args, "episodes=200"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    tmp = tmp_path / ".ds.incomplete"
+    deadline = time.time() + 240
+    while time.time() < deadline and not list(tmp.glob("data/*/*.parquet")):
+        time.sleep(0.5)
+    time.sleep(1.0)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert tmp.exists() and not root.exists()  # killed mid-run: nothing at root
+    assert subprocess.run([*args, "episodes=3"], capture_output=True).returncode == 0
+    assert not tmp.exists()
+    assert LeRobotDataset("argus/bench_pick_place_fixed", root=root).num_episodes == 3
+
+
+@pytest.mark.slow
+def test_100_demos_under_3_minutes(tmp_path):
+    import time
+
+    from argus.bench.dataset import GenerateConfig, generate
+
+    t = time.perf_counter()
+    s = generate(
+        GenerateConfig(task="pick_place", regime="diverse", episodes=100, root=str(tmp_path / "ds"), progress=False)
+    )
+    assert s["frames"] > 3000
+    assert time.perf_counter() - t < 180.0  # 2 idle cores; a machine shared with other jobs is slower
