@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo test test-slow test-all bench bench-vggt clean
+.PHONY: install sysdeps demo quickstart test test-slow test-all bench bench-vggt bench-sim bench-train data-bench clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs).
 SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
@@ -47,5 +47,22 @@ bench: $(STAMP)
 bench-vggt: $(STAMP)
 	$(PY) benchmarks/vggt.py
 
+bench-sim: $(STAMP)
+	$(PY) benchmarks/sim.py
+
+bench-train: $(STAMP)
+	$(PY) benchmarks/train.py
+
+## 100 diverse-regime demonstrations per task (about 3 minutes each on 2 cores).
+data-bench: $(STAMP)
+	$(PY) -m argus.bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
+	$(PY) -m argus.bench.generate task=stack regime=diverse episodes=100 root=data/bench_stack_diverse
+
+## The training quick-start: a small dataset, a short DP + ARGUS run, its closed-loop evaluation.
+quickstart: $(STAMP)
+	$(PY) -m argus.bench.generate task=pick_place regime=fixed episodes=10 root=data/bench_pick_place_fixed image_size=64
+	$(PY) train.py experiment=smoke dataset=bench dataset.regime=fixed preprocess=argus steps=200 hydra.run.dir=outputs/quickstart
+	$(PY) eval.py checkpoint=outputs/quickstart/checkpoints/last.pt env.episodes_per_region=2
+
 clean:
-	rm -rf outputs .pytest_cache
+	rm -rf outputs multirun .pytest_cache

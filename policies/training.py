@@ -18,7 +18,8 @@ in one process; adjust them yourself. Each process takes a disjoint slice
 with the same ``WORLD_SIZE`` (a checkpoint records it and refuses another). Only rank 0 writes
 checkpoints, ``metrics.jsonl`` (loss averaged over ranks), the logger and the progress bar; the
 checkpoint holds every rank's RNG state. Periodic evaluation runs on rank 0 while the others
-wait. All processes need the same filesystem view of the dataset and ``output_dir``.
+wait. All processes need the same filesystem view of the dataset and ``output_dir``. DDP's unused-parameter
+search is on for DDA heads and off otherwise; ``+ddp.find_unused_parameters=true|false`` overrides.
 """
 
 from __future__ import annotations
@@ -416,9 +417,11 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             seed_everything(int(cfg.seed) + 7919 * dist.rank)
         from torch.nn.parallel import DistributedDataParallel
 
+        unused = cfg.get("ddp", {}).get("find_unused_parameters", "auto")
+        if unused == "auto":  # DDA's rotation head gets no gradient on data without yaw (dataset.yaw_dim null)
+            unused = str(cfg.policy.get("_target_", "")).endswith("DDAConfig")
         model: nn.Module = DistributedDataParallel(
-            policy, device_ids=[device.index] if device.type == "cuda" else None,
-            find_unused_parameters=bool(cfg.get("ddp", {}).get("find_unused_parameters", False)))
+            policy, device_ids=[device.index] if device.type == "cuda" else None, find_unused_parameters=bool(unused))
     else:
         model = policy
 
