@@ -45,6 +45,20 @@ def require_keys(batch: Mapping[str, object], keys: Sequence[str], where: str) -
         raise ValueError(f"{where}: batch is missing {missing}; got keys {have}")
 
 
+def check_policy_batch(
+    batch: Mapping[str, Tensor], n_obs_steps: int, horizon: int, state_dim: int, action_dim: int, need_action: bool, where: str
+) -> None:
+    """State ``[B, n_obs_steps, state_dim]`` (and action ``[B, horizon, action_dim]``) or a ValueError."""
+    require_keys(batch, [STATE] + ([ACTION] if need_action else []), where)
+    s = batch[STATE]
+    if s.ndim != 3 or s.shape[1] != n_obs_steps or s.shape[2] != state_dim:
+        raise ValueError(f"observation.state must be [B, n_obs_steps={n_obs_steps}, {state_dim}]; got {list(s.shape)}")
+    if need_action:
+        a = batch[ACTION]
+        if a.ndim != 3 or a.shape[1] != horizon or a.shape[2] != action_dim:
+            raise ValueError(f"action must be [B, horizon={horizon}, {action_dim}]; got {list(a.shape)}")
+
+
 def gather_views(
     batch: Mapping[str, Tensor], cameras: Sequence[str], calibration: bool = True, depth: bool = False,
     where: str = "preprocess",

@@ -32,16 +32,13 @@ from argus.reconstruction.vggt import VGGTReconstruction
 
 REF = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "vggt"
 TINY = REF / "tiny"
-pytestmark = pytest.mark.skipif(not (TINY / "weights.safetensors").is_file(), reason=f"reference data missing at {REF}")
+pytestmark = [
+    pytest.mark.skipif(not (TINY / "weights.safetensors").is_file(), reason=f"reference data missing at {REF}"),
+    # One intra-op thread: on 2 shared cores it is 10-50x faster than two contended ones for this tiny model.
+    pytest.mark.usefixtures("one_thread"),
+]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    # The CPU is shared: one intra-op thread is 10-50x faster than two contended ones for this tiny model.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ from diffusers.schedulers.scheduling_ddpm import DDPMScheduler
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionSinusoidalPosEmb
 from torch import Tensor, nn
 
-from policies.common import ACTION, STATE, MinMaxNormalizer, gather_views, obs_to_batch, require_keys
+from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, gather_views, obs_to_batch, require_keys
 from policies.dda.configuration_dda import DDAConfig
 from policies.preprocess import ArgusPreprocess, NonePreprocess, Preprocess
 
@@ -305,14 +305,8 @@ class DiffuserActorHead(nn.Module):
 
     # ------------------------------------------------------------------------------- training
     def _check(self, batch: Mapping[str, Tensor], need_action: bool) -> None:
-        require_keys(batch, [STATE] + ([ACTION] if need_action else []), "DiffuserActorHead")
-        s = batch[STATE]
-        if s.ndim != 3 or s.shape[1] != self.config.n_obs_steps or s.shape[2] != self.state_dim:
-            raise ValueError(f"observation.state must be [B, n_obs_steps={self.config.n_obs_steps}, {self.state_dim}]; got {list(s.shape)}")
-        if need_action:
-            a = batch[ACTION]
-            if a.ndim != 3 or a.shape[1] != self.config.horizon or a.shape[2] != self.action_dim:
-                raise ValueError(f"action must be [B, horizon={self.config.horizon}, {self.action_dim}]; got {list(a.shape)}")
+        c = self.config
+        check_policy_batch(batch, c.n_obs_steps, c.horizon, self.state_dim, self.action_dim, need_action, "DiffuserActorHead")
 
     def forward(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Diffusion loss (L1 on position / rotation noise, BCE on the gripper) on a training batch."""

@@ -24,7 +24,7 @@ from lerobot.policies.diffusion.modeling_diffusion import DiffusionModel, Spatia
 from lerobot.policies.utils import get_output_shape
 from torch import Tensor, nn
 
-from policies.common import ACTION, STATE, MinMaxNormalizer, obs_to_batch, require_keys
+from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, obs_to_batch, require_keys
 from policies.dp.configuration_dp import DPConfig
 from policies.preprocess import Preprocess
 
@@ -152,14 +152,8 @@ class DiffusionPolicyHead(nn.Module):
         return {STATE: self.state_norm.normalize(batch[STATE]), OBS_IMAGES: views}
 
     def _check_batch(self, batch: Mapping[str, Tensor], need_action: bool) -> None:
-        require_keys(batch, [STATE] + ([ACTION] if need_action else []), "DiffusionPolicyHead")
-        s = batch[STATE]
-        if s.ndim != 3 or s.shape[1] != self.config.n_obs_steps or s.shape[2] != self.state_dim:
-            raise ValueError(f"observation.state must be [B, n_obs_steps={self.config.n_obs_steps}, {self.state_dim}]; got {list(s.shape)}")
-        if need_action:
-            a = batch[ACTION]
-            if a.ndim != 3 or a.shape[1] != self.config.horizon or a.shape[2] != self.action_dim:
-                raise ValueError(f"action must be [B, horizon={self.config.horizon}, {self.action_dim}]; got {list(a.shape)}")
+        c = self.config
+        check_policy_batch(batch, c.n_obs_steps, c.horizon, self.state_dim, self.action_dim, need_action, "DiffusionPolicyHead")
 
     # ----------------------------------------------------------------------------- training
     def forward(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
