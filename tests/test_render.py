@@ -80,6 +80,25 @@ def test_points_behind_the_camera_and_non_finite_points_are_ignored():
     assert int((depth > 0).sum()) >= 1 and float(depth.max()) == pytest.approx(1.0)
 
 
+def test_float_validity_weights_scale_coverage():
+    torch.manual_seed(0)
+    pts, feat = plane_cloud(2.0)  # covers the whole image
+    N = pts.shape[1]
+    full = splat(pts, feat, K[None], EYE[None], (24, 32), valid=torch.ones(1, N))
+    ref = splat(pts, feat, K[None], EYE[None], (24, 32))
+    for a, b in zip(full, ref):
+        torch.testing.assert_close(a, b)
+    # Half weight on every point halves sum(w): alpha = s/(s+beta) drops, colour and depth stay.
+    half = splat(pts, feat, K[None], EYE[None], (24, 32), valid=torch.full((1, N), 0.5))
+    assert bool((half[1] < ref[1]).all()) and float(half[1].min()) > 0.9
+    torch.testing.assert_close(half[2], ref[2])
+    # Weight 0 is the same as masked out.
+    zero = splat(pts, feat, K[None], EYE[None], (24, 32), valid=torch.zeros(1, N))
+    assert float(zero[1].max()) == 0.0
+    with pytest.raises(ValueError, match="valid weights must be in"):
+        splat(pts, feat, K[None], EYE[None], (24, 32), valid=torch.full((1, N), 2.0))
+
+
 def test_batch_elements_are_independent():
     torch.manual_seed(0)
     a, fa = plane_cloud(2.0, 24, 32)

@@ -47,7 +47,8 @@ def splat(
             ``fx, fy`` are pixels per metre.
         T_world_cam: ``[B, 4, 4]`` (or ``[4, 4]``) camera-to-world pose, OpenCV axes.
         image_size: ``(H, W)``.
-        valid: optional ``[B, N]`` bool; invalid points are ignored.
+        valid: optional ``[B, N]`` bool mask, or float weights in [0, 1] that scale each point's
+            footprint (coverage and blend); points with weight 0 are ignored.
         radius: footprint radius in pixels (used when ``radius_world`` is None).
         radius_world: footprint radius in metres; its pixel size follows each point's depth,
             clamped to ``[0.5, max_radius]`` pixels to bound memory.
@@ -80,7 +81,13 @@ def splat(
     if not background_weight > 0:
         raise ValueError(f"background_weight must be > 0; got {background_weight}")
     # Non-finite positions are treated as missing points, not errors: reconstructions produce them.
-    valid = valid.bool() & torch.isfinite(points).all(-1)
+    point_weight = None
+    if valid.is_floating_point():
+        check_finite(valid, "valid")
+        if bool((valid < 0).any()) or bool((valid > 1).any()):
+            raise ValueError(f"valid weights must be in [0, 1]; got values in [{float(valid.min()):.3g}, {float(valid.max()):.3g}]")
+        point_weight = valid
+    valid = (valid > 0) & torch.isfinite(points).all(-1)
     points = torch.where(valid[..., None], points, torch.zeros_like(points))
 
     uv, z = project_to_camera(points, K, T_world_cam, orthographic)
@@ -93,4 +100,6 @@ def splat(
             raise ValueError(f"radius must be in (0, {max_radius}] pixels; got {radius}")
         r = radius
     frags = rasterize_points(uv, z, valid, (H, W), r)
+    if point_weight is not None:
+        frags.weight = frags.weight * point_weight.reshape(-1)[frags.point].to(frags.weight)
     return soft_zbuffer(frags, features.reshape(B * N, features.shape[-1]), temperature, background, background_weight)
