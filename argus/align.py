@@ -189,21 +189,21 @@ def align_to_world(
         s = torch.ones(B, device=dev, dtype=dt)
         pair = torch.zeros(B, 2, dtype=torch.long, device=dev)
         pts = rec.points
-    elif mode == "pair":
-        T, s, pair = pair_transform(extrinsics, rec.T_model_cam)
-        pts = transform_points(T[:, None], rec.points.reshape(B, V, h * w, 3)).view(B, V, h, w, 3)
-    elif mode == "umeyama":
-        T, s = umeyama_transform(extrinsics, rec.T_model_cam)
-        pair = largest_baseline_pair(extrinsics)[0]
-        pts = transform_points(T[:, None], rec.points.reshape(B, V, h * w, 3)).view(B, V, h, w, 3)
     elif mode == "known_poses":
         if rec.depth is None or rec.intrinsics is None:
             raise ValueError("align mode 'known_poses' needs a reconstruction with depth and intrinsics; got None")
         T, s, pair = pair_transform(extrinsics, rec.T_model_cam)  # T reported; only s is used
         cam = unproject_depth(rec.depth * s[:, None, None, None], rec.intrinsics)  # [B, V, h, w, 3]
-        pts = transform_points(extrinsics, cam.reshape(B, V, h * w, 3)).view(B, V, h, w, 3)
-    else:
-        raise ValueError(f"mode must be one of 'pair', 'umeyama', 'known_poses'; got {mode!r}")
+        pts = transform_points(extrinsics, cam.reshape(B, V, h * w, 3))
+    else:  # a similarity from model to world, applied to every view's points
+        if mode == "pair":
+            T, s, pair = pair_transform(extrinsics, rec.T_model_cam)
+        elif mode == "umeyama":
+            T, s = umeyama_transform(extrinsics, rec.T_model_cam)
+            pair = largest_baseline_pair(extrinsics)[0]
+        else:
+            raise ValueError(f"mode must be one of 'pair', 'umeyama', 'known_poses'; got {mode!r}")
+        pts = transform_points(T[:, None], rec.points.reshape(B, V, h * w, 3))
 
     pts = pts.reshape(B, V * h * w, 3)
     valid = rec.valid.reshape(B, -1) & torch.isfinite(pts).all(-1)

@@ -94,9 +94,9 @@ def check_intrinsics(K: Tensor, name: str) -> None:
             f"{name} must have positive focal lengths (non-singular); "
             f"got fx in [{float(fx.min()):.3g}, {float(fx.max()):.3g}], fy in [{float(fy.min()):.3g}, {float(fy.max()):.3g}]"
         )
-    last = K[..., 2, :].double()
-    if last.numel() and bool(((last - last.new_tensor([0.0, 0.0, 1.0])).abs() > 1e-6).any()):
-        raise ValueError(f"{name} must have last row [0, 0, 1] (pinhole); got a deviation of {float((last - last.new_tensor([0.0, 0.0, 1.0])).abs().max()):.2e}")
+    row_err = (K[..., 2, :].detach().double() - torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64, device=K.device)).abs()
+    if row_err.numel() and float(row_err.max()) > 1e-6:
+        raise ValueError(f"{name} must have last row [0, 0, 1] (pinhole); got a deviation of {float(row_err.max()):.2e}")
     det = torch.linalg.det(K.double())
     if bool((det.abs() < 1e-12).any()):
         raise ValueError(f"{name} must be invertible; got a singular matrix (|det| < 1e-12)")

@@ -12,7 +12,7 @@ from torch.profiler import record_function
 from argus.align import AlignedCloud, AlignMode, align_to_world
 from argus.camera import CanonicalCamera
 from argus.checks import check_finite, check_intrinsics, check_rigid, check_same_device, check_shape
-from argus.geometry import pixel_grid
+from argus.geometry import pixel_rays
 from argus.reconstruction.base import Reconstruction
 from argus.render import DEFAULT_RADIUS_PX, DEFAULT_TEMPERATURE, splat
 
@@ -150,9 +150,9 @@ class ARGUS(nn.Module):
         f = self.feature_encoder(images.flatten(0, 1))  # [B*V, C, H', W'] covering the input image
         if K_out is None:
             K_out = K_in
-        M = (K_in @ torch.linalg.inv(K_out)).flatten(0, 1)  # [B*V, 3, 3]
-        uv1 = F.pad(pixel_grid(h, w, images.device, images.dtype), (0, 1), value=1.0)  # [h, w, 3]
-        uv = (uv1.view(1, -1, 3) @ M.transpose(-1, -2))[..., :2]  # input-pixel coordinates
+        # Rays through the output grid's pixel centres (z = 1), re-projected with the input K.
+        rays = pixel_rays(K_out.to(images.dtype), h, w).flatten(-3, -2)  # [B, V, h*w, 3]
+        uv = (rays @ K_in.transpose(-1, -2))[..., :2]  # input-pixel coordinates
         g = (uv / uv.new_tensor([W, H]) * 2 - 1).view(B * V, h, w, 2)  # align_corners=False convention
         f = F.grid_sample(f, g.to(f.dtype), mode="bilinear", padding_mode="border", align_corners=False)
         return f.unflatten(0, (B, V)).permute(0, 1, 3, 4, 2)

@@ -16,7 +16,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from argus.geometry import intrinsics_from_fov, invert_rigid, look_at, pixel_rays, project_points, transform_points, unproject_depth
+from argus.geometry import (
+    intrinsics_from_fov, invert_rigid, look_at, pixel_rays, project_points, scale_intrinsics, transform_points, unproject_depth,
+)
 
 __all__ = ["Box", "Sphere", "TabletopScene", "orbit_camera", "intrinsics_from_fov"]
 
@@ -164,7 +166,7 @@ def canonical_ground_truth(
     """
     h, w = image_size
     s = supersample
-    Ks = torch.diag(torch.tensor([s, s, 1.0], dtype=K.dtype, device=K.device)) @ K  # pixel centres scale with the grid
+    Ks = scale_intrinsics(K, s, s)
     rgb, depth = scene.render(Ks, T_world_cam, (h * s, w * s))
     P = transform_points(T_world_cam, unproject_depth(depth, Ks).reshape(-1, 3))  # [P, 3]
     uv, z = project_points(transform_points(invert_rigid(view_T), P.expand(view_T.shape[0], -1, -1)), view_K)  # [V, P, *]

@@ -195,16 +195,6 @@ class ArgusPreprocess(Preprocess):
         return sig
 
 
-def _rot_about_axis(axis: Tensor, angle: Tensor) -> Tensor:
-    """Rodrigues rotation ``[B, 3, 3]`` about unit ``axis [B, 3]`` by ``angle [B]`` radians."""
-    x, y, z = axis.unbind(-1)
-    zero = torch.zeros_like(x)
-    Kx = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], -1).reshape(-1, 3, 3)
-    eye = torch.eye(3, dtype=axis.dtype, device=axis.device).expand_as(Kx)
-    s, c = angle.sin()[:, None, None], angle.cos()[:, None, None]
-    return eye + s * Kx + (1 - c) * (Kx @ Kx)
-
-
 class VistaPreprocess(NonePreprocess):
     """VISTA-style novel-view augmentation (training only), from sensor depth and our splatter.
 
@@ -230,6 +220,8 @@ class VistaPreprocess(NonePreprocess):
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
         if not self.training or self.p == 0.0:
             return super().forward(batch)
+        from kornia.geometry.conversions import axis_angle_to_rotation_matrix
+
         from argus.geometry import transform_points, unproject_depth
         from argus.render import splat
 
@@ -250,8 +242,9 @@ class VistaPreprocess(NonePreprocess):
         med = torch.where(valid0, d0, torch.full_like(d0, float("nan"))).nanmedian(dim=1).values
         med = torch.nan_to_num(med, nan=1.0)
         pivot = T0[:, :3, 3] + med[:, None] * T0[:, :3, 2]
-        R_arc = _rot_about_axis(torch.tensor([0.0, 0.0, 1.0], device=dev).expand(B * V, 3), arc)
-        R_el = _rot_about_axis(T0[:, :3, 0], elev)
+        # Arc about the world z axis, elevation about the camera's x axis (axis-angle -> R by kornia).
+        R_arc = axis_angle_to_rotation_matrix(torch.tensor([0.0, 0.0, 1.0], device=dev) * arc[:, None])
+        R_el = axis_angle_to_rotation_matrix(T0[:, :3, 0] * elev[:, None])
         R = R_arc @ R_el
         M = torch.eye(4, device=dev).repeat(B * V, 1, 1)  # world -> world motion
         M[:, :3, :3] = R

@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
-from argus.geometry import look_at, pixel_grid
+from argus.geometry import look_at, pixel_rays
 
 __all__ = ["camera_features", "render_plane_scene", "make_synthetic_dataset", "synthetic_camera"]
 
@@ -53,8 +52,7 @@ def render_plane_scene(
         image ``[3, H, W]`` in [0, 1] and z-depth ``[H, W]`` in metres (0 where the ray misses).
     """
     h, w = image_size
-    uv1 = F.pad(pixel_grid(h, w), (0, 1), value=1.0)  # [H, W, 3]
-    d_cam = uv1 @ torch.linalg.inv(K).T  # z = 1
+    d_cam = pixel_rays(K, h, w)  # [H, W, 3], z = 1
     d = d_cam @ T_world_cam[:3, :3].T
     o = T_world_cam[:3, 3]
     t = -o[2] / d[..., 2]

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from argus.bench.scene import WORKSPACE_CENTER
-from argus.geometry import look_at
+from argus.geometry import intrinsics_from_fov, look_at
 
 DEFAULT_FOVY = 45.0
 """Vertical field of view (degrees) of every benchmark camera."""
@@ -89,8 +89,7 @@ def spherical_coords(v: np.ndarray) -> tuple[float, float, float]:
 
 def intrinsics(fovy_deg: float, height: int, width: int) -> np.ndarray:
     """Pinhole ``K`` of a MuJoCo camera: fy = (H/2)/tan(fovy/2), fx = fy (square pixels), c = (W/2, H/2)."""
-    fy = (height / 2.0) / np.tan(np.deg2rad(fovy_deg) / 2.0)
-    return np.array([[fy, 0.0, width / 2.0], [0.0, fy, height / 2.0], [0.0, 0.0, 1.0]])
+    return intrinsics_from_fov(fovy_deg, (height, width), dtype=torch.float64).numpy()
 
 
 def mujoco_cam_quat(T_world_cam: np.ndarray) -> np.ndarray:

@@ -69,7 +69,9 @@ def rasterize_points(
     B, N = z.shape
     H, W = image_size
     per_point = isinstance(radius, Tensor)
-    rr = radius.expand(B, N)[..., None] if per_point else float(radius)
+    if per_point:
+        radius = radius.expand(B, N)
+    rr = radius[..., None] if per_point else float(radius)
     # Cull before expanding: behind the camera, outside the image by more than the footprint.
     size = uv.new_tensor([W, H])
     keep = valid & (z > near) & ((uv > -rr) & (uv < size + rr)).all(-1)
@@ -78,7 +80,7 @@ def rasterize_points(
     uvz = torch.cat([uv, z[..., None]], -1).view(-1, 3)[flat]  # one gather for u, v, z
     u, v, zk = uvz.unbind(-1)
     if per_point:
-        r = radius.expand(B, N).reshape(-1)[flat]
+        r = radius.reshape(-1)[flat]
         r_max = float(r.detach().max()) if r.numel() else 0.0  # over surviving points only
     else:
         r, r_max = torch.full_like(u, rr), rr
