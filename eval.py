@@ -1,4 +1,5 @@
-"""Evaluate a checkpoint in the benchmark: ``python eval.py checkpoint=<run>/checkpoints/last.pt``.
+"""Evaluate a checkpoint in the benchmark: ``python eval.py checkpoint=<run>/checkpoints/last.pt``
+(or the scripted expert through the same loop: ``python eval.py expert=true env.task=pick_place``).
 
 Runs the five camera regions x ``env.episodes_per_region`` object configurations and writes
 ``results.json``, ``results.md`` (successes out of K per region, mean +- s.e.) and videos to the
@@ -27,6 +28,17 @@ def main(cfg: DictConfig) -> float:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     print(res.to_markdown())
+    t = res.timing
+    if t:
+        print(f"{t['env_steps']} env steps in {t['seconds']:.1f} s = {t['env_steps_per_s']:.1f} steps/s with {t['num_envs']} envs "
+              f"(policy {t['policy_s']:.1f} s, simulation + rendering {t['sim_s']:.1f} s)")
+    if cfg.get("results_file"):  # results accumulate in the repository (results/...), tables are made from them
+        import pathlib
+
+        dest = pathlib.Path(str(cfg.results_file))
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        dest.write_text(res.to_json())
+        log.info("results also written to %s", dest)
     log.info("results in %s", cfg.out_dir)
     return float(res.mean())
 

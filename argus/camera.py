@@ -8,9 +8,42 @@ import torch
 from torch import Tensor, nn
 
 from argus.checks import check_image_size, check_intrinsics, check_rigid, check_shape
-from argus.geometry import intrinsics_from_fov, look_at, pose_from_axis_angle
+from argus.geometry import intrinsics_from_fov, look_at, pose_from_axis_angle, transform_points, invert_rigid
 
 __all__ = ["CanonicalCamera"]
+
+
+def _box(workspace: Sequence[Sequence[float]] | Tensor) -> Tensor:
+    """``[[x0, y0, z0], [x1, y1, z1]]`` -> float64 ``[2, 3]`` (a point or an inverted box is refused)."""
+    try:
+        b = torch.as_tensor(workspace, dtype=torch.float64)
+    except (TypeError, ValueError):
+        b = None
+    if b is None or b.shape != (2, 3) or not bool(torch.isfinite(b).all()):
+        raise ValueError(f"workspace must be [[x0, y0, z0], [x1, y1, z1]] (low and high corners, metres); got {workspace!r}")
+    ext = b[1] - b[0]
+    if bool((ext < 0).any()) or int((ext > 0).sum()) < 2:
+        raise ValueError(f"workspace must be a non-empty box (high >= low, extent > 0 in at least two axes); got low "
+                         f"{b[0].tolist()} high {b[1].tolist()}")
+    return b
+
+
+def _box_corners(b: Tensor) -> Tensor:
+    """The 8 corners ``[8, 3]`` of a box ``[2, 3]``."""
+    i = torch.tensor([[(k >> a) & 1 for a in range(3)] for k in range(8)])
+    return torch.gather(b, 0, i)
+
+
+def _view_direction(direction: Sequence[float] | Tensor) -> Tensor:
+    """Unit vector from the box centre to the eye, from a 3-vector or ``(azimuth, elevation)`` degrees."""
+    d = torch.as_tensor(direction, dtype=torch.float64)
+    if d.shape == (2,) and bool(torch.isfinite(d).all()):
+        az, el = torch.deg2rad(d)
+        d = torch.stack([el.cos() * az.cos(), el.cos() * az.sin(), el.sin()])
+    if d.shape != (3,) or not bool(torch.isfinite(d).all()) or float(d.norm()) < 1e-9:
+        raise ValueError(f"direction must be a non-zero 3-vector (box centre -> eye) or (azimuth, elevation) in degrees; "
+                         f"got {direction!r}")
+    return d / d.norm()
 
 
 def _vec3(x: Sequence[float] | Tensor, name: str) -> Tensor:
@@ -100,6 +133,109 @@ class CanonicalCamera(nn.Module):
         T = cls._pose(eye, target, up)
         K = torch.tensor([[w / ext[1], 0.0, w / 2], [0.0, h / ext[0], h / 2], [0.0, 0.0, 1.0]])
         return cls(T, K, (h, w), orthographic=True, learnable=learnable)
+
+    @classmethod
+    def fit(
+        cls,
+        workspace: Sequence[Sequence[float]] | Tensor,
+        direction: Sequence[float] | Tensor,
+        image_size: tuple[int, int] = (224, 224),
+        fov_deg: float | None = None,
+        margin: float = 0.05,
+        distance: float | None = None,
+        learnable: bool = False,
+    ) -> CanonicalCamera:
+        """Perspective camera that frames a world box: its 8 corners fill the image up to ``margin``.
+
+        The camera looks along ``-direction`` (world z up) at the box; its principal point is set so
+        the box's projection is centred, and the box touches the margin in the binding image axis.
+
+        Args:
+            workspace: ``[[x0, y0, z0], [x1, y1, z1]]`` world box to frame (metres).
+            direction: box centre -> eye, a 3-vector or ``(azimuth, elevation)`` degrees (azimuth
+                counter-clockwise from +x seen from above, as the benchmark's cameras).
+            image_size: ``(H, W)``.
+            fov_deg: vertical field of view; the distance is then solved (bisection, 1e-6 m) so the
+                box just fits. None: keep ``distance`` and solve the focal length in closed form.
+            margin: free fraction of the image on each side, in [0, 0.45].
+            distance: eye to box centre (m) when ``fov_deg`` is None; default 1.5 x the box diagonal.
+        """
+        box, d, (h, w), m = _box(workspace), _view_direction(direction), check_image_size(image_size), float(margin)
+        if not 0.0 <= m <= 0.45:
+            raise ValueError(f"margin must be in [0, 0.45] (fraction of the image per side); got {margin}")
+        centre, corners = box.mean(0), _box_corners(box)
+        diag = float((box[1] - box[0]).norm())
+        R = cls._pose(centre + d, centre, cls._up_for(d)).double()  # orientation only; the eye slides along d below
+        local = (corners - centre) @ R[:3, :3]  # corners in the camera axes, origin at the box centre
+        x, y, s = local[:, 0], local[:, 1], -local[:, 2]  # z_cam = D - s for an eye at distance D
+
+        def spans(D: float) -> tuple[Tensor, Tensor]:
+            z = D - s
+            return torch.stack([(x / z).min(), (x / z).max()]), torch.stack([(y / z).min(), (y / z).max()])
+
+        if fov_deg is None:
+            D = 1.5 * diag if distance is None else float(distance)
+            eye = centre + D * d
+            if distance is not None and (bool(((eye >= box[0]) & (eye <= box[1])).all()) or float((D - s).min()) <= 1e-3):
+                raise ValueError(f"distance must put the camera outside the workspace box, in front of every corner "
+                                 f"(> {float(s.max()):.3f} m from the box centre along direction); got {distance}")
+            sx, sy = spans(D)
+            f = min((1 - 2 * m) * w / float(sx[1] - sx[0]), (1 - 2 * m) * h / float(sy[1] - sy[0]))
+        else:
+            if distance is not None:
+                raise ValueError("give fov_deg or distance, not both: with fov_deg the distance is solved")
+            if not 0.0 < float(fov_deg) < 180.0:
+                raise ValueError(f"fov_deg must be in (0, 180) degrees; got {fov_deg}")
+            f = (h / 2) / torch.tan(torch.deg2rad(torch.tensor(float(fov_deg), dtype=torch.float64)) / 2).item()
+
+            def fits(D: float) -> bool:
+                sx, sy = spans(D)
+                return f * float(sx[1] - sx[0]) <= (1 - 2 * m) * w and f * float(sy[1] - sy[0]) <= (1 - 2 * m) * h
+
+            lo, hi = float(s.max()) + 1e-6, float(s.max()) + diag
+            while not fits(hi):
+                hi *= 2.0
+            for _ in range(200):  # the projected extent shrinks monotonically with the distance
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if fits(mid) else (mid, hi)
+                if hi - lo < 1e-6:
+                    break
+            D = hi
+            sx, sy = spans(D)
+        T = R.clone()
+        T[:3, 3] = centre + D * d
+        cx, cy = w / 2 - f * float(sx.mean()), h / 2 - f * float(sy.mean())
+        K = torch.tensor([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+        return cls(T.float(), K, (h, w), orthographic=False, learnable=learnable)
+
+    @classmethod
+    def orthographic_fit(
+        cls,
+        workspace: Sequence[Sequence[float]] | Tensor,
+        direction: Sequence[float] | Tensor,
+        image_size: tuple[int, int] = (224, 224),
+        margin: float = 0.05,
+        learnable: bool = False,
+    ) -> CanonicalCamera:
+        """Orthographic twin of :meth:`fit`: square pixels, the box's projection centred and touching
+        the margin in the binding axis; the eye sits one box diagonal in front of the box."""
+        box, d, (h, w), m = _box(workspace), _view_direction(direction), check_image_size(image_size), float(margin)
+        if not 0.0 <= m <= 0.45:
+            raise ValueError(f"margin must be in [0, 0.45] (fraction of the image per side); got {margin}")
+        centre, corners = box.mean(0), _box_corners(box)
+        T = cls._pose(centre + d, centre, cls._up_for(d)).double()
+        T[:3, 3] = centre + float((box[1] - box[0]).norm()) * d
+        local = transform_points(invert_rigid(T), corners)
+        lo, hi = local[:, :2].min(0).values, local[:, :2].max(0).values
+        ppm = min((1 - 2 * m) * w / float(hi[0] - lo[0]), (1 - 2 * m) * h / float(hi[1] - lo[1]))
+        mid = (lo + hi) / 2
+        K = torch.tensor([[ppm, 0.0, w / 2 - ppm * float(mid[0])], [0.0, ppm, h / 2 - ppm * float(mid[1])], [0.0, 0.0, 1.0]])
+        return cls(T.float(), K, (h, w), orthographic=True, learnable=learnable)
+
+    @staticmethod
+    def _up_for(d: Tensor) -> tuple[float, float, float]:
+        # World z up, unless the camera looks (nearly) straight down or up: then image up is world +x.
+        return (0.0, 0.0, 1.0) if abs(float(d[2])) < 0.999 else (1.0, 0.0, 0.0)
 
     @staticmethod
     def _pose(eye, target, up) -> Tensor:

@@ -1,14 +1,18 @@
-# python eval.py checkpoint=<run>/checkpoints/last.pt [env.episodes_per_region=10] [env.regions=[a,b]]
+# python eval.py checkpoint=<run>/checkpoints/last.pt [env.episodes_per_region=10] [env.regions=[a,b]] [env.seed=1]
+# python eval.py expert=true env.task=pick_place [env.image_size=64]   # the scripted expert through the same loop
+# env.seed picks a family of layouts and cameras: 1 = validation (choose hyper-parameters), 0 = the reported one.
 defaults:
   - paths: default
   - env: bench
   - _self_
 
-checkpoint: ???
+checkpoint: null                # a training checkpoint (or expert=true)
+expert: false                   # evaluate the scripted (privileged) expert instead of a checkpoint
 use_ema: true
 device: auto
 method: null                    # row label in the table (default: the run's policy_preprocess)
 progress: true
+results_file: null               # also write results.json here (e.g. results/cpu_recipe/<name>.json, committed)
 out_dir: ${hydra:runtime.output_dir}
 
 hydra:

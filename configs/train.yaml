@@ -1,12 +1,12 @@
-# python train.py policy=<dp|dda> preprocess=<argus|none|kyc|vista> [experiment=<name>] [key=value ...]
+# python train.py policy=<dp|dda> preprocess=<argus|none|kyc|vista_depth> [experiment=<name>] [key=value ...]
 # Resume a killed run: python train.py <same overrides> hydra.run.dir=<its directory> resume=true
 defaults:
   - paths: default
+  - canonical: perspective          # before dataset: dataset/bench.yaml switches it to fit
   - dataset: synthetic
   - policy: dp
   - preprocess: argus
   - reconstruction: depth
-  - canonical: perspective
   - env: none
   - logger: none
   - _self_
@@ -40,6 +40,8 @@ ema:
   enabled: true
   decay: 0.9999
   power: 0.75
+
+precompute_views: false         # preprocess=argus: render each frame's canonical view once, in memory, before training
 
 cache:
   enabled: false                # train DP on the precomputed canonical view (python -m argus.cache)

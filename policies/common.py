@@ -179,3 +179,10 @@ def obs_to_batch(obs: Mapping[str, object], device: torch.device) -> dict[str, T
             continue
         out[k] = t.to(device=device, dtype=torch.float32)
     return out
+
+
+def row_noise(generators: Sequence[torch.Generator], shape: Sequence[int], like: Tensor) -> Tensor:
+    """``[B, *shape]`` standard normal noise, row i from ``generators[i]`` (CPU), on ``like``'s device/dtype."""
+    if len(generators) != like.shape[0]:
+        raise ValueError(f"reset(seeds=...) gave {len(generators)} seeds but the batch has {like.shape[0]} rows")
+    return torch.stack([torch.randn(tuple(shape), generator=g) for g in generators]).to(like.device, like.dtype)

@@ -79,3 +79,42 @@ class InMemoryFrames(torch.utils.data.Dataset):
             out[k] = x
             out[f"{k}_is_pad"] = torch.from_numpy(pad)
         return out
+
+
+def precompute_views(frames: InMemoryFrames, preprocess: Any, batch_size: int = 64, progress: bool = True) -> None:
+    """Render every frame's canonical view once with ``preprocess`` (an ``ArgusPreprocess``) and serve it
+    instead of the raw streams it was made from.
+
+    Adds the uint8 column ``PRECOMPUTED_VIEWS`` (read at the observation steps, like the images) and
+    drops the camera images and depth from what ``frames[i]`` returns, so training neither renders
+    nor collates them; ``ArgusPreprocess.forward`` uses the precomputed views when the batch has them.
+    Calibration and state stay. Costs one layer call per frame (about a minute for 8k frames on a CPU).
+    """
+    from tqdm.auto import tqdm
+
+    from policies.preprocess import PRECOMPUTED_VIEWS
+
+    raw = [k for k in frames.keys if k.startswith(("observation.images.", "observation.depth."))]
+    n = len(frames)
+    views = None
+    preprocess.eval()
+    with torch.no_grad():
+        for s in tqdm(range(0, n, batch_size), desc="precompute canonical views", disable=not progress):
+            sl = slice(s, min(s + batch_size, n))
+            batch = {}
+            for k in frames.keys:
+                x = frames.data[k][sl]
+                if k in frames.image_keys:
+                    x = x.permute(0, 3, 1, 2).float().div_(255.0) if x.dtype == torch.uint8 else x.float()
+                batch[k] = x[:, None].float()
+            v = preprocess(batch)["views"][:, 0, 0]  # [b, C, h, w] in [0, 1]
+            v8 = (v.clamp(0, 1) * 255 + 0.5).to(torch.uint8).permute(0, 2, 3, 1)
+            if views is None:
+                views = torch.empty((n, *v8.shape[1:]), dtype=torch.uint8)
+            views[sl] = v8
+    frames.data[PRECOMPUTED_VIEWS] = views
+    frames.deltas[PRECOMPUTED_VIEWS] = frames.deltas[raw[0]] if raw else np.zeros(1, np.int64)
+    frames.keys = [k for k in frames.keys if k not in raw] + [PRECOMPUTED_VIEWS]
+    frames.image_keys = [k for k in frames.image_keys if k not in raw] + [PRECOMPUTED_VIEWS]
+    for k in raw:
+        del frames.data[k]

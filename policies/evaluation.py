@@ -9,6 +9,7 @@ videos (input views, and the canonical view for ``preprocess=argus``).
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,7 @@ def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_
 
 
 def canonical_view_fn(policy: nn.Module):
-    """For ARGUS heads: observation -> canonical image ``[3, h, w]`` (for the evaluation videos)."""
+    """For ARGUS heads: observation batch -> canonical images ``[B, 3, h, w]`` (for the evaluation videos)."""
     pre = getattr(policy, "preprocess", None)
     if not isinstance(pre, ArgusPreprocess):
         return None
@@ -48,14 +49,17 @@ def canonical_view_fn(policy: nn.Module):
     def view(obs: Mapping[str, Any]) -> torch.Tensor:
         dev = next(policy.parameters()).device
         b = {k: v[:, None] for k, v in obs_to_batch(obs, dev).items()}
-        return pre(b)["views"][0, 0, 0, :3]
+        return pre(b)["views"][:, 0, 0, :3]
 
     return view
 
 
 def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int, out_dir: str | Path | None,
                   method: str, device: torch.device, progress: bool = True):
-    """One :func:`argus.bench.evaluate.evaluate_policy` run from an ``env`` config node."""
+    """One :func:`argus.bench.evaluate.evaluate_policy` run from an ``env`` config node.
+
+    ``image_size``: the training images' size (the checkpoint's); ``env.image_size`` overrides it.
+    """
     try:
         from argus.bench.evaluate import evaluate_policy
     except ImportError as e:  # pragma: no cover - the benchmark ships with the package
@@ -65,11 +69,37 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         seed=int(env_cfg["seed"]), image_size=int(env_cfg.get("image_size") or image_size),
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
+        num_envs=env_cfg.get("num_envs"),
     )
 
 
+def evaluate_expert(cfg: Mapping[str, Any]):
+    """``eval.py expert=true``: the scripted expert through the same batched loop and table."""
+    from argus.bench.env import TabletopEnv
+    from argus.bench.evaluate import MAX_ENVS, ExpertPolicy
+
+    env_cfg = cfg["env"]
+    n = int(env_cfg.get("num_envs") or min(MAX_ENVS, len(env_cfg["regions"]) * int(env_cfg["episodes_per_region"])))
+    envs = [TabletopEnv(str(env_cfg["task"]), image_size=int(env_cfg.get("image_size") or 128)) for _ in range(n)]
+    try:
+        from argus.bench.evaluate import evaluate_policy
+
+        return evaluate_policy(
+            ExpertPolicy(envs), str(env_cfg["task"]), regions=list(env_cfg["regions"]),
+            episodes_per_region=int(env_cfg["episodes_per_region"]), seed=int(env_cfg["seed"]),
+            max_steps=env_cfg.get("max_steps"), method=str(cfg.get("method") or "expert"), out_dir=cfg["out_dir"],
+            videos_per_region=int(env_cfg.get("videos_per_region", 1)), env=envs, progress=bool(cfg.get("progress", True)))
+    finally:
+        for e in envs:
+            e.close()
+
+
 def evaluate_checkpoint(cfg: Mapping[str, Any]):
-    """``eval.py``: checkpoint -> benchmark table in ``cfg.out_dir``."""
+    """``eval.py``: checkpoint (or ``expert=true``) -> benchmark table in ``cfg.out_dir``."""
+    if cfg.get("expert"):
+        return evaluate_expert(cfg)
+    if not cfg.get("checkpoint"):
+        raise ValueError("checkpoint must be given (checkpoint=<run>/checkpoints/last.pt), or expert=true; got none")
     device = resolve_device(str(cfg["device"]))
     policy, ckpt = load_policy(cfg["checkpoint"], device, bool(cfg["use_ema"]))
     sig = ckpt["signature"]
@@ -82,22 +112,44 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     method = cfg.get("method") or train_cfg.get("task_name") or "policy"
     log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
     res = run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device, bool(cfg.get("progress", True)))
+    res.timing.update(checkpoint=str(cfg["checkpoint"]), step=int(ckpt["step"]), train_seconds=ckpt.get("train_seconds"),
+                      train_task=train_cfg.get("task_name"), train_seed=train_cfg.get("seed"),
+                      train_dataset={k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},
+                      machine=machine())
     return res
 
 
-def evaluate_during_training(policy: nn.Module, ema: Any, params: list, cfg: Any, out_dir: Path) -> dict[str, float]:
-    """Evaluate the EMA weights mid-training (restores the training weights afterwards)."""
+def machine() -> str:
+    """What ran this: CPU cores and model, or the GPU (for the results files)."""
+    import platform
+
+    if torch.cuda.is_available():
+        return f"cuda: {torch.cuda.get_device_name(0)}"
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"cpu: {len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()} cores, {cpu}"
+
+
+def evaluate_during_training(policy: nn.Module, ema: Any, params: list, cfg: Any, out_dir: Path,
+                             image_size: tuple[int, int]) -> dict[str, float]:
+    """Evaluate the EMA weights mid-training at the training images' size (as ``eval.py`` does);
+    restores the training weights afterwards."""
     device = next(policy.parameters()).device
     if ema is not None:
         ema.store(params)
         ema.copy_to(params)
     try:
         policy.eval()
-        policy.reset()
-        sig_size = int(getattr(policy, "image_size", (cfg.env.get("image_size") or 128,))[0]) if hasattr(policy, "image_size") else int(cfg.env.get("image_size") or 128)
-        res = run_benchmark(policy, cfg.env, sig_size, out_dir, str(cfg.get("task_name", "policy")), device, progress=False)
+        res = run_benchmark(policy, cfg.env, int(image_size[0]), out_dir, str(cfg.get("task_name", "policy")), device, progress=False)
     finally:
         if ema is not None:
             ema.restore(params)
+        policy.reset()
     return {"success_mean": float(res.mean()), "success_stderr": float(res.stderr()),
             **{f"success_{r}": float(v) for r, v in res.successes.items()}}

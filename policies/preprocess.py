@@ -1,4 +1,4 @@
-"""Observation preprocessing shared by the policy heads (``preprocess=argus|none|kyc|vista``).
+"""Observation preprocessing shared by the policy heads (``preprocess=argus|none|kyc|vista_depth``).
 
 A preprocessor turns the raw multi-camera streams of a ``[B, T, ...]`` batch into the image views
 a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels):
@@ -7,10 +7,11 @@ a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels):
 - :class:`ArgusPreprocess`: the ARGUS canonical render, one view (C = 3, or 4 with the mask).
 - :class:`KYCPreprocess`: KYC (Jiang et al. 2025): each raw image with its per-pixel Plücker ray
   map (direction, moment; robot base frame) concatenated, C = 9.
-- :class:`VistaPreprocess`: VISTA-style (Tian et al. 2024) novel-view augmentation for the
-  fixed-viewpoint regime. VISTA uses ZeroNVS to synthesise the novel views; ZeroNVS is not
-  available here, so views are re-rendered from the simulator's depth with this project's point
-  splatter (:func:`argus.render.splat`). Training only; at inference it is the identity.
+- :class:`VistaDepthPreprocess` (``vista_depth``): VISTA-style (Tian et al. 2024) novel-view
+  augmentation for the fixed-viewpoint regime, with the novel views re-rendered from the
+  simulator's sensor depth by this project's splatter (:func:`argus.render.splat`) instead of
+  VISTA's ZeroNVS (not available here): an oracle-depth upper bound on VISTA's augmentation.
+  Training only; at inference it is the identity.
 
 Preprocessors are frozen (no parameters are trained) unless their layer says otherwise, and run
 inside the policy so that ``select_action`` takes raw environment observations.
@@ -26,7 +27,11 @@ from torch import Tensor, nn
 
 from policies.common import K_key, T_key, depth_key, gather_views, image_key
 
-__all__ = ["Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaPreprocess"]
+PRECOMPUTED_VIEWS = "observation.images.argus_precomputed"
+"""Batch key of canonical views ``[B, T, C, h, w]`` rendered once per frame before training: the layer
+is frozen, so a frame's view is a pure function of the frame (policies.data.precompute_views)."""
+
+__all__ = ["PRECOMPUTED_VIEWS", "Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaDepthPreprocess"]
 
 
 class Preprocess(nn.Module):
@@ -37,6 +42,8 @@ class Preprocess(nn.Module):
     requires_depth: bool = False
     #: the head uses one encoder per view (False: one view, or a shared encoder)
     separate_encoders: bool = True
+    #: random-crop ratio a head uses when its config leaves it open (``crop_ratio: null``)
+    default_crop_ratio: float = 0.9
 
     def __init__(self, cameras: Sequence[str]) -> None:
         super().__init__()
@@ -130,6 +137,7 @@ class ArgusPreprocess(Preprocess):
     name = "argus"
     requires_calibration = True
     separate_encoders = False
+    default_crop_ratio = 1.0  # the canonical camera is fixed and frames the workspace: a crop cuts it
 
     def __init__(self, layer: nn.Module, cameras: Sequence[str], use_depth: bool | None = None, append_mask: bool = False) -> None:
         super().__init__(cameras)
@@ -183,6 +191,8 @@ class ArgusPreprocess(Preprocess):
             return align_to_world(rec, T_world_cam, L.align_mode, L.conf_percentile, L.conf_threshold, L.workspace)
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        if PRECOMPUTED_VIEWS in batch:  # training on views rendered once (policies.data.precompute_views)
+            return {"views": batch[PRECOMPUTED_VIEWS][:, :, None]}
         out, B, T = self.run_layer(batch)
         x = out.image
         if self.append_mask:
@@ -195,7 +205,7 @@ class ArgusPreprocess(Preprocess):
         return sig
 
 
-class VistaPreprocess(NonePreprocess):
+class VistaDepthPreprocess(NonePreprocess):
     """VISTA-style novel-view augmentation (training only), from sensor depth and our splatter.
 
     With probability ``p`` per (sample, camera), the T observation frames of that camera are
@@ -205,7 +215,7 @@ class VistaPreprocess(NonePreprocess):
     unchanged; pixels nothing projects to are black. At inference (``eval()``) it is the identity.
     """
 
-    name = "vista"
+    name = "vista_depth"
     requires_calibration = True
     requires_depth = True
 

@@ -42,7 +42,7 @@ from torch import nn
 
 from policies.common import ACTION, STATE
 from policies.factory import batch_to_device, compute_stats, dataset_image_size, delta_timestamps, make_policy
-from policies.preprocess import Preprocess
+from policies.preprocess import ArgusPreprocess, Preprocess
 
 log = logging.getLogger("argus.train")
 
@@ -168,7 +168,14 @@ def open_dataset_meta(dcfg: DictConfig):
     root = Path(str(dcfg.root))
     if not (root / "meta" / "info.json").exists():
         gen = dcfg.get("generate")
-        if gen is not None and gen.get("kind", "synthetic") == "synthetic":
+        if gen is not None and gen.get("kind") == "bench":
+            from argus.bench.dataset import GenerateConfig, generate
+
+            log.info("generating %d %s/%s demonstrations at %d px in %s", int(gen.episodes), dcfg.task, dcfg.regime,
+                     int(gen.image_size), root)
+            generate(GenerateConfig(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes), root=str(root),
+                                    repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)), image_size=int(gen.image_size)))
+        elif gen is not None and gen.get("kind", "synthetic") == "synthetic":
             from policies.synthetic import make_synthetic_dataset
 
             log.info("generating synthetic dataset at %s", root)
@@ -224,6 +231,12 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
             dataset = InMemoryFrames(plain, dts)
     if dataset is None:
         dataset = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), delta_timestamps=dts, **kwargs)
+    if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess):
+        from policies.data import InMemoryFrames, precompute_views
+
+        if not isinstance(dataset, InMemoryFrames):
+            raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
+        precompute_views(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
     state_dim = int(meta.features[STATE]["shape"][0])
     action_dim = int(meta.features[ACTION]["shape"][0])
     image_size = dataset_image_size(meta.features, preprocess.cameras)
@@ -320,6 +333,31 @@ def load_weights(policy: nn.Module, state: Mapping[str, Any], path: str | Path) 
 
 
 # ---------------------------------------------------------------------------------- training
+COST_PROBE_STEPS = 5
+"""Steps timed before the run's cost is estimated (see :func:`warn_cost`)."""
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (affinity-aware)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: float) -> str:
+    """Log what the rest of the run will cost; on a CPU a long run also gets the pointer to the CPU recipe."""
+    hours = remaining_steps * seconds_per_step / 3600
+    msg = f"{seconds_per_step:.2f} s/step on {device.type}: the remaining {remaining_steps} steps take about {hours:.1f} h"
+    if device.type == "cpu" and hours > 2:
+        msg += (". This preset is sized for a GPU; on a CPU-only machine train the CPU recipe instead: "
+                "python train.py experiment=cpu preprocess=<none|argus|kyc|vista_depth> (about 45 min)")
+        log.warning(msg)
+    else:
+        log.info(msg)
+    return msg
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -382,7 +420,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
     scheduler = get_scheduler(str(o.scheduler), optimizer=optimizer, num_warmup_steps=int(o.warmup_steps), num_training_steps=steps)
     ema = EMAModel(params, decay=float(cfg.ema.decay), use_ema_warmup=True, power=float(cfg.ema.power)) if cfg.ema.enabled else None
 
-    step, epoch, batch_in_epoch, run_id = 0, 0, 0, None
+    step, epoch, batch_in_epoch, run_id, train_seconds = 0, 0, 0, None, 0.0
     metrics_path = out_dir / "metrics.jsonl"
     record = bool(cfg.get("debug", {}).get("record_sample_indices", False))  # +debug.record_sample_indices=true
     samples_path = out_dir / "sample_indices.jsonl"  # per step, every rank's dataset indices (tests of sharding)
@@ -403,6 +441,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             raise ValueError(f"checkpoint {resume_from} was trained with WORLD_SIZE={ck_world}; resuming it exactly needs "
                              f"the same number of processes (now {dist.world_size})")
         step, epoch, batch_in_epoch, run_id = ckpt["step"], ckpt["epoch"], ckpt["batch_in_epoch"], ckpt.get("run_id")
+        train_seconds = float(ckpt.get("train_seconds", 0.0))
         set_rng_state(ckpt["rng_per_rank"][dist.rank] if dist.enabled else ckpt["rng"])
         if dist.main:
             _truncate_metrics(metrics_path, step)
@@ -429,12 +468,19 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
     if logger is not None:
         logger.start(OmegaConf.to_container(cfg, resolve=True), str(out_dir), run_id)
 
+    workers = int(cfg.num_workers)
+    cores = available_cores()
+    if workers > max(cores - 1, 0):
+        log.warning("num_workers=%d but this process may use %d CPU core(s): using %d loader workers", workers, cores,
+                    max(cores - 1, 0))
+        workers = max(cores - 1, 0)
+
     def loader(ep: int, start: int):
         if start >= batches_per_epoch:
             ep, start = ep + 1, 0
         sampler = EpochSampler(len(dataset), int(cfg.seed), ep, start * bs, dist.rank, dist.world_size)
         dl = torch.utils.data.DataLoader(
-            dataset, batch_size=bs, sampler=sampler, drop_last=True, num_workers=int(cfg.num_workers),
+            dataset, batch_size=bs, sampler=sampler, drop_last=True, num_workers=workers,
             pin_memory=device.type == "cuda",
             generator=torch.Generator().manual_seed(int(cfg.seed) + ep + 1_000_003 * dist.rank),
             persistent_workers=False)
@@ -448,6 +494,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 "model": policy.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                 "ema": ema.state_dict() if ema is not None else None, "rng": rng_state(), "signature": signature,
                 "config": OmegaConf.to_container(cfg, resolve=True), "run_id": getattr(logger, "run_id", None),
+                "train_seconds": train_seconds + time.perf_counter() - t0,  # wall time in the loop, over resumes
             }
             if dist.enabled:
                 ck.update(world_size=dist.world_size, rng_per_rank=rngs)
@@ -458,7 +505,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
     policy.train()
     losses: list[float] = []
     interrupt = cfg.get("debug", {}).get("interrupt_after_step")
-    t0, samples = time.perf_counter(), 0
+    t0, samples, start_step = time.perf_counter(), 0, step
     pbar = tqdm(total=steps, initial=step, disable=not (cfg.progress and dist.main), desc="train", dynamic_ncols=True)
     with open(metrics_path, "a") if dist.main else open(os.devnull, "w") as mf:
         while step < steps:
@@ -487,6 +534,8 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             step += 1
             batch_in_epoch += 1
             samples += bs * dist.world_size
+            if step == start_step + COST_PROBE_STEPS and dist.main:
+                warn_cost(device, steps - step, (time.perf_counter() - t0) / COST_PROBE_STEPS)
             rec = {"step": step, "loss": float(loss_all.detach()), "lr": scheduler.get_last_lr()[0]}
             if gnorm is not None:
                 rec["grad_norm"] = float(gnorm)
@@ -505,7 +554,8 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 if dist.main:
                     from policies.evaluation import evaluate_during_training
 
-                    res = evaluate_during_training(policy, ema, params, cfg, out_dir / "eval" / f"step_{step:07d}")
+                    res = evaluate_during_training(policy, ema, params, cfg, out_dir / "eval" / f"step_{step:07d}",
+                                                   tuple(signature["image_size"]))
                     if logger is not None:
                         logger.log({f"eval/{k}": v for k, v in res.items()}, step)
                     policy.train()

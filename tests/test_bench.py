@@ -468,3 +468,17 @@ def test_100_demos_under_3_minutes(tmp_path):
     )
     assert s["frames"] > 3000
     assert time.perf_counter() - t < 180.0  # 2 idle cores; a machine shared with other jobs is slower
+
+
+def test_expert_through_the_batched_evaluation_loop(tmp_path):
+    """eval.py expert=true: the scripted expert, 4 environments stepping together, succeeds everywhere."""
+    from policies.evaluation import evaluate_checkpoint
+
+    cfg = {"expert": True, "method": None, "progress": False, "out_dir": str(tmp_path),
+           "env": {"task": "pick_place", "regions": ["a", "b", "c", "d", "e"], "episodes_per_region": 2, "seed": 3,
+                   "image_size": 32, "num_envs": 4, "videos_per_region": 0}}
+    res = evaluate_checkpoint(cfg)
+    assert len(res.episodes) == 10 and sum(e["success"] for e in res.episodes) >= 0.98 * 10
+    assert res.timing["num_envs"] == 4 and res.timing["env_steps"] == sum(e["steps"] for e in res.episodes)
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert {"region", "k", "success", "steps"} <= set(saved["episodes"][0]) and saved["timing"]["env_steps_per_s"] > 0

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -126,3 +127,75 @@ def test_canonical_camera_look_at_and_gradients():
 def test_canonical_camera_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         CanonicalCamera.look_at(**kwargs)
+
+
+def _corner_pixels(cam: CanonicalCamera, box) -> torch.Tensor:
+    from argus.camera import _box, _box_corners
+    from argus.geometry import invert_rigid, project_points, transform_points
+
+    pc = transform_points(invert_rigid(cam.T_world_cam.double()), _box_corners(_box(box)))
+    uv, z = project_points(pc, cam.K.double(), orthographic=cam.orthographic)
+    assert bool((z > 0).all())
+    return uv
+
+
+@pytest.mark.parametrize("direction", [(90.0, 75.0), (0.0, 40.0), (200.0, 25.0), (30.0, 90.0), (0.3, -0.5, 0.6)])
+@pytest.mark.parametrize("mode", ["fov", "distance", "orthographic"])
+def test_fit_frames_the_box_with_the_margin(direction, mode):
+    box, (h, w), m = [[0.36, -0.2, 0.0], [0.64, 0.2, 0.12]], (48, 64), 0.05
+    if mode == "orthographic":
+        cam = CanonicalCamera.orthographic_fit(box, direction, (h, w), margin=m)
+    else:
+        kw = {"fov_deg": 45.0} if mode == "fov" else {"distance": 1.2}
+        cam = CanonicalCamera.fit(box, direction, (h, w), margin=m, **kw)
+    uv = _corner_pixels(cam, box)
+    lo, hi = uv.min(0).values, uv.max(0).values
+    size = torch.tensor([w, h], dtype=torch.float64)
+    # every corner inside the margin, the projection centred, touching the margin in the binding axis
+    assert bool((lo >= m * size - 1e-3).all() and (hi <= (1 - m) * size + 1e-3).all())
+    torch.testing.assert_close((lo + hi) / 2, size / 2, atol=1e-3, rtol=0)
+    assert float(((hi - lo) / ((1 - 2 * m) * size)).max()) == pytest.approx(1.0, abs=2e-3 if mode == "fov" else 1e-6)
+    if mode == "fov":  # the requested field of view is kept
+        assert float(cam.K[1, 1]) == pytest.approx((h / 2) / np.tan(np.radians(22.5)), rel=1e-5)
+    # the camera looks along -direction
+    d = torch.as_tensor(direction, dtype=torch.float64)
+    if d.numel() == 2:
+        a, e = torch.deg2rad(d)
+        d = torch.stack([e.cos() * a.cos(), e.cos() * a.sin(), e.sin()])
+    torch.testing.assert_close(cam.T_world_cam[:3, 2].double(), -d / d.norm(), atol=1e-5, rtol=0)
+
+
+def test_fit_bad_input():
+    box = [[0.0, 0.0, 0.0], [1.0, 1.0, 0.5]]
+    with pytest.raises(ValueError, match=r"workspace must be a non-empty box"):
+        CanonicalCamera.fit([[0.0, 0.0, 0.0], [1.0, -1.0, 0.5]], (0, 45))
+    with pytest.raises(ValueError, match=r"workspace must be a non-empty box"):
+        CanonicalCamera.orthographic_fit([[0.2, 0.2, 0.2], [0.2, 0.2, 0.2]], (0, 45))
+    with pytest.raises(ValueError, match=r"workspace must be \[\[x0, y0, z0\], \[x1, y1, z1\]\]"):
+        CanonicalCamera.fit([0.0, 1.0], (0, 45))
+    with pytest.raises(ValueError, match=r"distance must put the camera outside the workspace box"):
+        CanonicalCamera.fit(box, (0, 45), distance=0.2)  # the eye would be inside the box
+    with pytest.raises(ValueError, match=r"direction must be a non-zero 3-vector"):
+        CanonicalCamera.fit(box, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"margin must be in \[0, 0.45\]"):
+        CanonicalCamera.fit(box, (0, 45), margin=0.5)
+    with pytest.raises(ValueError, match=r"give fov_deg or distance, not both"):
+        CanonicalCamera.fit(box, (0, 45), fov_deg=40.0, distance=2.0)
+    with pytest.raises(ValueError, match=r"fov_deg must be in \(0, 180\)"):
+        CanonicalCamera.fit(box, (0, 45), fov_deg=0.0)
+
+
+def test_benchmark_canonical_camera_frames_the_placement_area():
+    """The bench dataset's default canonical camera (canonical=fit): the placement area fills >= 80% of the image."""
+    from conftest import compose_train
+    from hydra.utils import instantiate
+
+    from argus.bench.tasks import OBJ_X, OBJ_Y
+
+    cfg = compose_train(["dataset=bench", "preprocess=argus", "output_dir=/tmp/unused"])
+    cam = instantiate(cfg.canonical)
+    uv = _corner_pixels(cam, [[OBJ_X[0], OBJ_Y[0], 0.0], [OBJ_X[1], OBJ_Y[1], 0.12]])
+    lo, hi = uv.min(0).values, uv.max(0).values
+    h, w = cam.image_size
+    assert bool((lo >= 0).all()) and float(hi[0]) <= w and float(hi[1]) <= h
+    assert max(float(hi[0] - lo[0]) / w, float(hi[1] - lo[1]) / h) >= 0.8

@@ -36,7 +36,7 @@ def test_dp_loss_falls(synthetic_data_dir, tmp_path, preprocess):
     assert last < 0.65 * first, (preprocess, first, last)
 
 
-@pytest.mark.parametrize("preprocess", ["none", "argus", "kyc", "vista"])
+@pytest.mark.parametrize("preprocess", ["none", "argus", "kyc", "vista_depth"])
 def test_dp_select_action_shapes(synthetic_data_dir, tmp_path, preprocess):
     b = build(smoke(synthetic_data_dir, tmp_path, f"preprocess={preprocess}"))
     policy, ds = b["policy"].eval(), b["dataset"]
@@ -99,8 +99,8 @@ def test_kyc_actions_are_relative_in_training_and_absolute_out(synthetic_data_di
     torch.testing.assert_close(seen["a"], want)
 
 
-def test_vista_rerenders_views_in_training_only(synthetic_data_dir, tmp_path):
-    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=vista", "preprocess.p=1.0"))
+def test_vista_depth_rerenders_views_in_training_only(synthetic_data_dir, tmp_path):
+    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=vista_depth", "preprocess.p=1.0"))
     pre = b["preprocess"]
     batch = {k: v[None] for k, v in b["dataset"][8].items() if isinstance(v, torch.Tensor)}
     raw = torch.stack([batch["observation.images.cam0"], batch["observation.images.cam1"]], 2)
@@ -213,3 +213,23 @@ def test_farthest_point_sampling_and_rotary_relativity():
     torch.testing.assert_close(att(x, xp, c, cp), att(x, xp + shift, c, cp + shift), atol=1e-5, rtol=1e-4)
     yaw = torch.tensor([-3.0, -1.0, 0.0, 0.5, 3.1])
     torch.testing.assert_close(sixd_to_yaw(yaw_to_6d(yaw)), yaw)
+
+
+def test_precomputed_views_equal_the_online_render(synthetic_data_dir, tmp_path):
+    """precompute_views=true: ARGUS's canonical views rendered once, served in place of the raw streams."""
+    from policies.preprocess import PRECOMPUTED_VIEWS
+
+    online = build(smoke(synthetic_data_dir, tmp_path, "preprocess=argus"))
+    pre = build(smoke(synthetic_data_dir, tmp_path, "preprocess=argus", "precompute_views=true"))
+    ds, ds0 = pre["dataset"], online["dataset"]
+    assert PRECOMPUTED_VIEWS in ds.keys and not any(k.startswith(("observation.depth.", "observation.images.cam")) for k in ds.keys)
+    for i in (0, 7, len(ds) - 1):
+        a, b = ds[i], ds0[i]
+        batch = {k: v[None] for k, v in b.items() if k.startswith(("observation.", "camera."))}
+        want = online["policy"].preprocess(batch)["views"][0, :, 0]
+        got = pre["policy"].preprocess({k: v[None] for k, v in a.items()})["views"][0, :, 0]
+        assert got.shape == want.shape and (got - want).abs().max() <= 0.5 / 255 + 1e-6
+        torch.testing.assert_close(a["observation.state"], b["observation.state"])
+        torch.testing.assert_close(a["action"], b["action"])
+    out = train(smoke(synthetic_data_dir, tmp_path / "run", "preprocess=argus", "precompute_views=true", "steps=3"))
+    assert len(out["losses"]) == 3

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from conftest import REPO, compose_train
@@ -136,3 +137,22 @@ def test_wandb_logger_disabled_mode(synthetic_data_dir, tmp_path):
     assert len(out["losses"]) == 2
     with pytest.raises(ValueError, match=r"logger.mode must be 'online', 'offline' or 'disabled'; got 'sometimes'"):
         train(smoke(synthetic_data_dir, tmp_path / "b", "preprocess=none", "steps=1", "logger=wandb", "logger.mode=sometimes"))
+
+
+def test_batched_and_one_at_a_time_evaluation_agree(bench_dataset_root, tmp_path):
+    """The same episodes, stepped one by one or four at a time through one policy call, end identically."""
+    from argus.bench.evaluate import evaluate_policy
+    from policies.evaluation import load_policy
+
+    out = train(compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+                               "dataset.canonical.image_size=[32,32]", "steps=2", "progress=false", f"output_dir={tmp_path}"]))
+    policy, _ = load_policy(out["checkpoint"])
+    kw = dict(regions=("a", "d"), episodes_per_region=2, seed=5, image_size=32, max_steps=10, progress=False)
+    one = evaluate_policy(policy, "pick_place", num_envs=1, **kw)
+    four = evaluate_policy(policy, "pick_place", num_envs=4, **kw)
+    assert one.timing["num_envs"] == 1 and four.timing["num_envs"] == 4
+    for a, b in zip(one.episodes, four.episodes, strict=True):
+        assert (a["region"], a["k"], a["success"], a["steps"]) == (b["region"], b["k"], b["success"], b["steps"])
+        np.testing.assert_allclose(a["final_state"], b["final_state"], atol=1e-5)
+    # a stochastic head's episodes differ from seed to seed: the test would catch rows sharing noise
+    assert len({tuple(np.round(e["final_state"], 4)) for e in one.episodes}) == len(one.episodes)

@@ -1,26 +1,30 @@
 """Closed-loop evaluation over the five camera regions, in the paper's table layout.
 
 A policy is any object with ``reset()`` and ``select_action(observation) -> action`` (LeRobot
-style). ``observation`` has the dataset's keys as torch tensors with batch dim 1:
+style). Environments step together, so ``observation`` has the dataset's keys as torch tensors
+with a batch dim B (one row per environment):
 
-- ``observation.images.cam{0,1}``: float32 ``[1, 3, H, W]`` in [0, 1]
-- ``observation.depth.cam{0,1}``: float32 ``[1, 1, H, W]`` metres, 0 = no measurement
-- ``observation.state``: float32 ``[1, 5]``
-- ``camera.cam{0,1}.T_world_cam``: float32 ``[1, 16]``; ``camera.cam{0,1}.K``: float32 ``[1, 9]``
-- ``task``: a list with the task string
+- ``observation.images.cam{0,1}``: float32 ``[B, 3, H, W]`` in [0, 1]
+- ``observation.depth.cam{0,1}``: float32 ``[B, 1, H, W]`` metres, 0 = no measurement
+- ``observation.state``: float32 ``[B, 5]``
+- ``camera.cam{0,1}.T_world_cam``: float32 ``[B, 16]``; ``camera.cam{0,1}.K``: float32 ``[B, 9]``
+- ``task``: a list of B task strings
 
-and the action is ``[1, 5]`` or ``[5]`` (tensor or array): ee target x, y, z, yaw, gripper.
+and the action is ``[B, 5]`` (tensor or array; ``[5]`` when B = 1): ee target x, y, z, yaw, gripper.
 
 For every region (a)-(e) and every object configuration k < K the environment is reset with the
 same object layout k (shared across regions) and a camera pair drawn from the region; seeds are
 disjoint from the training demonstrations', so evaluation cameras are never training cameras.
-``policy.reset()`` is called right after each ``env.reset``.
+``policy.reset()`` (or ``policy.reset(seeds=[...])``, one seed per row) is called right after the
+environments of a wave are reset.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -33,6 +37,13 @@ from argus.bench.cameras import REGIONS
 from argus.bench.env import TabletopEnv
 from argus.bench.scene import CAMERA_NAMES
 
+EVAL_CAMERAS = ("fixed", *REGIONS)
+"""What ``regions`` may name: the five regions, and ``fixed`` (the fixed regime's own two training
+cameras, a diagnostic: success there minus success in (a) is what the small viewpoint change costs)."""
+
+MAX_ENVS = 50
+"""Default cap on environments stepping together in :func:`evaluate_policy`."""
+
 EVAL_TAG = 104729
 """Mixed into evaluation seeds so they never coincide with the demonstrations' seeds."""
 
@@ -40,33 +51,42 @@ EVAL_TAG = 104729
 def eval_seeds(seed: int, region: str, k: int) -> tuple[int, int]:
     """(object_seed, camera_seed) of evaluation episode k in ``region``."""
     obj = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k)]).generate_state(1)[0])
-    cam = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k), ord(region)]).generate_state(1)[0])
+    cam = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k), *map(ord, region)]).generate_state(1)[0])
     return obj, cam
 
 
-def to_policy_observation(obs: dict[str, np.ndarray], task: str, device: str | torch.device = "cpu") -> dict[str, Any]:
-    """Env observation (numpy, unbatched) -> LeRobot-style batch of 1 (see the module docstring)."""
+def to_policy_observation(
+    obs: dict[str, np.ndarray] | Sequence[dict[str, np.ndarray]], task: str, device: str | torch.device = "cpu"
+) -> dict[str, Any]:
+    """Env observation(s) (numpy, unbatched) -> a LeRobot-style batch (see the module docstring).
+
+    One observation gives a batch of 1; a list of B observations (B environments stepping
+    together) gives a batch of B, rows in list order.
+    """
+    many = [obs] if isinstance(obs, dict) else list(obs)
     out: dict[str, Any] = {}
-    for k, v in obs.items():
-        t = torch.from_numpy(np.ascontiguousarray(v))
+    for k in many[0]:
+        t = torch.from_numpy(np.stack([np.ascontiguousarray(o[k]) for o in many]))
         if k.startswith("observation.images."):
-            t = t.permute(2, 0, 1).float().div_(255.0)
+            t = t.permute(0, 3, 1, 2).float().div_(255.0)
         elif k.startswith("observation.depth."):
-            t = t[None]
-        out[k] = t[None].to(device)
-    out["task"] = [task]
+            t = t[:, None]
+        out[k] = t.to(device)
+    out["task"] = [task] * len(many)
     return out
 
 
-def _action_to_numpy(action: Any) -> np.ndarray:
+def _actions_to_numpy(action: Any, n: int) -> np.ndarray:
+    """A policy's answer for ``n`` environments -> ``[n, 5]`` float32."""
     if isinstance(action, torch.Tensor):
         action = action.detach().to("cpu", torch.float32).numpy()
     a = np.asarray(action, dtype=np.float32)
-    if a.ndim == 2 and a.shape[0] == 1:
-        a = a[0]
-    if a.shape != (5,):
+    if a.ndim == 1 and n == 1:
+        a = a[None]
+    if a.shape != (n, 5):
         raise ValueError(
-            f"select_action must return [1, 5] or [5] (x, y, z, yaw, grip); got shape {tuple(np.shape(action))}"
+            f"select_action must return [{n}, 5] for {n} environment(s) ([5] is accepted for one): x, y, z, yaw, grip; "
+            f"got shape {tuple(np.shape(action))}"
         )
     return a
 
@@ -130,6 +150,7 @@ class EvalResult:
     successes: dict[str, int]
     episodes: list[dict[str, Any]] = field(default_factory=list)
     videos: list[str] = field(default_factory=list)
+    timing: dict[str, Any] = field(default_factory=dict)
 
     @property
     def regions(self) -> list[str]:
@@ -166,7 +187,7 @@ def markdown_table(results: Sequence[EvalResult]) -> str:
     """The paper's table: one row per method, successes per region (x/K) and mean +- s.e. (%)."""
     if not results:
         raise ValueError("results must hold at least one EvalResult; got none")
-    regions = [r for r in REGIONS if any(r in res.successes for res in results)]
+    regions = [r for r in EVAL_CAMERAS if any(r in res.successes for res in results)]
     head = "| Method | " + " | ".join(f"({r})" for r in regions) + " | Mean ± SE (%) |"
     sep = "|---|" + "---:|" * len(regions) + "---:|"
     rows = [head, sep]
@@ -176,6 +197,30 @@ def markdown_table(results: Sequence[EvalResult]) -> str:
             f"| {res.method} ({res.task}) | " + " | ".join(cells) + f" | {res.mean():.1f} ± {res.stderr():.1f} |"
         )
     return "\n".join(rows)
+
+
+def _rows_to_uint8(img: Any, n: int) -> list[np.ndarray]:
+    """``canonical_view`` output for ``n`` rows (``[n, 3, h, w]``, or one image when n == 1) -> n uint8 images."""
+    if isinstance(img, torch.Tensor) and img.ndim == 4:
+        if img.shape[0] != n:
+            raise ValueError(f"canonical_view must return [{n}, 3, H, W] for {n} environments; got {list(img.shape)}")
+        return [_to_uint8_image(x) for x in img]
+    if n != 1:
+        raise ValueError(f"canonical_view must return [{n}, 3, H, W] for {n} environments; got one image")
+    return [_to_uint8_image(img)]
+
+
+def _reset_policy(policy: Any, seeds: list[int]) -> None:
+    """``policy.reset(seeds=...)`` when the policy takes per-row seeds (its sampling noise then depends
+    on the episode only, not on which other episodes share the batch), else ``policy.reset()``."""
+    try:
+        params = inspect.signature(policy.reset).parameters
+    except (TypeError, ValueError):  # pragma: no cover - builtins
+        params = {}
+    if "seeds" in params:
+        policy.reset(seeds=seeds)
+    else:
+        policy.reset()
 
 
 def evaluate_policy(
@@ -192,83 +237,113 @@ def evaluate_policy(
     out_dir: str | Path | None = None,
     videos_per_region: int = 1,
     device: str | torch.device = "cpu",
-    env: TabletopEnv | None = None,
+    env: TabletopEnv | Sequence[TabletopEnv] | None = None,
+    num_envs: int | None = None,
     progress: bool = True,
 ) -> EvalResult:
-    """Run ``policy`` over ``regions`` x ``episodes_per_region`` object configurations.
+    """Run ``policy`` over ``regions`` x ``episodes_per_region`` object configurations, batched.
+
+    ``num_envs`` environments step together (default: every episode at once, at most
+    ``MAX_ENVS``): one ``policy.select_action`` call per control step answers all of them, with a
+    ``[B, ...]`` observation batch (rows = environments) and a ``[B, 5]`` action. Episodes that
+    end keep their row (their last observation; the action is discarded) until the wave ends, so
+    the batch keeps its shape and a policy's queues stay aligned. ``policy.reset(seeds=...)``
+    (when accepted) gets one seed per row, derived from the episode's seeds, so a stochastic
+    policy gives the same episode whatever the batching; ``num_envs=1`` is one-at-a-time.
 
     ``canonical_view(observation)``, if given, is called after ``select_action`` with the same
-    observation and returns the canonical (ARGUS) view as an image; videos then show the input
-    views and the canonical view side by side. With ``out_dir``, writes ``results.json``,
-    ``results.md`` and ``videos/<region>_<k>.mp4`` (the first ``videos_per_region`` episodes per region).
-    ``env`` lets a caller pass its own environment (e.g. to give a privileged policy access).
+    observation and returns the canonical (ARGUS) views ``[B, 3, h, w]`` (or one image for B = 1);
+    videos then show the input views and the canonical view side by side. With ``out_dir``, writes
+    ``results.json``, ``results.md`` and ``videos/<task>_<region>_<k>.mp4`` (the first
+    ``videos_per_region`` episodes per region). ``env``: one environment, or a list (then
+    ``num_envs`` is its length), e.g. to give a privileged policy access.
     """
     from tqdm import tqdm
 
-    unknown = [r for r in regions if r not in REGIONS]
+    unknown = [r for r in regions if r not in EVAL_CAMERAS]
     if unknown or not regions:
-        raise ValueError(f"regions must be a non-empty subset of {list(REGIONS)}; got {list(regions)}")
+        raise ValueError(f"regions must be a non-empty subset of {list(EVAL_CAMERAS)}; got {list(regions)}")
     if episodes_per_region < 1:
         raise ValueError(f"episodes_per_region must be >= 1; got {episodes_per_region}")
     if not (callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "reset", None))):
         raise ValueError(f"policy must have select_action(observation) and reset(); got {type(policy).__name__}")
-    own_env = env is None
-    env = env or TabletopEnv(task, image_size=image_size)
-    if env.task_name != task:
-        raise ValueError(f"env must be a {task!r} environment; got {env.task_name!r}")
-    steps = int(max_steps or env.max_episode_steps)
+    plan = [(r, k, *eval_seeds(seed, r, k)) for r in regions for k in range(episodes_per_region)]
+    given = [] if env is None else ([env] if isinstance(env, TabletopEnv) else list(env))
+    if given and num_envs is not None and num_envs != len(given):
+        raise ValueError(f"num_envs must match the {len(given)} environment(s) passed as env; got {num_envs}")
+    n_envs = len(given) or min(int(num_envs or MAX_ENVS), len(plan))
+    if n_envs < 1:
+        raise ValueError(f"num_envs must be >= 1; got {num_envs}")
+    envs = given or [TabletopEnv(task, image_size=image_size) for _ in range(n_envs)]
+    if any(e.task_name != task for e in envs):
+        raise ValueError(f"env must be {task!r} environment(s); got {sorted({e.task_name for e in envs})}")
+    steps = int(max_steps or envs[0].max_episode_steps)
     out = Path(out_dir) if out_dir is not None else None
     successes = {r: 0 for r in regions}
     episodes, videos = [], []
-    bar = tqdm(total=len(regions) * episodes_per_region, desc=f"eval {method} {task}", disable=not progress)
+    timing = {"env_steps": 0, "policy_s": 0.0, "sim_s": 0.0}
+    t_start = time.perf_counter()
+    bar = tqdm(total=len(plan), desc=f"eval {method} {task}", disable=not progress)
     try:
-        for region in regions:
-            for k in range(episodes_per_region):
-                obj_seed, cam_seed = eval_seeds(seed, region, k)
-                obs, info = env.reset(options={"cameras": region, "object_seed": obj_seed, "camera_seed": cam_seed})
-                policy.reset()
-                record = out is not None and k < videos_per_region
-                frames: list[np.ndarray] = []
-                success, t = bool(info["is_success"]), 0
-                while not success and t < steps:
-                    pobs = to_policy_observation(obs, env.instruction, device)
+        for w0 in range(0, len(plan), n_envs):
+            wave = plan[w0:w0 + n_envs]
+            B = len(wave)
+            t = time.perf_counter()
+            obs = [e.reset(options={"cameras": r, "object_seed": so, "camera_seed": sc})[0] for e, (r, k, so, sc) in zip(envs, wave)]
+            done = [bool(e.task.is_success()) for e in envs[:B]]
+            success, n_steps = list(done), [0] * B
+            timing["sim_s"] += time.perf_counter() - t
+            _reset_policy(policy, [int(np.random.SeedSequence([so, sc]).generate_state(1)[0]) for _, _, so, sc in wave])
+            record = [out is not None and k < videos_per_region for _, k, _, _ in wave]
+            frames: list[list[np.ndarray]] = [[] for _ in range(B)]
+            instruction = envs[0].instruction
+            while not all(done):
+                pobs = to_policy_observation(obs, instruction, device)
+                t = time.perf_counter()
+                with torch.inference_mode():
+                    actions = _actions_to_numpy(policy.select_action(pobs), B)
+                timing["policy_s"] += time.perf_counter() - t
+                canon = None
+                if canonical_view is not None and any(rec and not d for rec, d in zip(record, done)):
                     with torch.inference_mode():
-                        action = _action_to_numpy(policy.select_action(pobs))
-                    if record:
-                        views = [obs[f"observation.images.{n}"] for n in CAMERA_NAMES]
-                        if canonical_view is not None:
-                            views.append(_fit_height(_to_uint8_image(canonical_view(pobs)), env.height))
-                        frames.append(np.concatenate(views, axis=1))
-                    obs, _, terminated, _, info = env.step(action)
-                    success, t = bool(info["is_success"]), t + 1
-                successes[region] += int(success)
-                episodes.append(
-                    {
-                        "region": region,
-                        "k": k,
-                        "object_seed": obj_seed,
-                        "camera_seed": cam_seed,
-                        "success": success,
-                        "steps": t,
-                        "cameras": [asdict(p) for p in env.camera_poses],
-                    }
-                )
-                if record and frames:
-                    frames.append(
-                        np.concatenate(
-                            [obs[f"observation.images.{n}"] for n in CAMERA_NAMES]
-                            + ([frames[-1][:, 2 * env.width :]] if canonical_view is not None else []),
-                            axis=1,
-                        )
-                    )
-                    videos.append(str(write_video(out / "videos" / f"{task}_{region}_{k}", frames)))
-                bar.update(1)
-                bar.set_postfix({r: successes[r] for r in regions})
+                        canon = _rows_to_uint8(canonical_view(pobs), B)
+                t = time.perf_counter()
+                for i in range(B):
+                    if done[i]:
+                        continue
+                    if record[i]:
+                        views = [obs[i][f"observation.images.{n}"] for n in CAMERA_NAMES]
+                        if canon is not None:
+                            views.append(_fit_height(canon[i], envs[i].height))
+                        frames[i].append(np.concatenate(views, axis=1))
+                    obs[i], _, _, _, info = envs[i].step(actions[i])
+                    success[i], n_steps[i] = bool(info["is_success"]), n_steps[i] + 1
+                    done[i] = success[i] or n_steps[i] >= steps
+                    timing["env_steps"] += 1
+                timing["sim_s"] += time.perf_counter() - t
+            for i, (region, k, obj_seed, cam_seed) in enumerate(wave):
+                successes[region] += int(success[i])
+                episodes.append({"region": region, "k": k, "object_seed": obj_seed, "camera_seed": cam_seed,
+                                 "success": success[i], "steps": n_steps[i],
+                                 "final_state": [float(x) for x in obs[i]["observation.state"]],
+                                 "cameras": [asdict(p) for p in envs[i].camera_poses]})
+                if record[i] and frames[i]:
+                    last = [obs[i][f"observation.images.{n}"] for n in CAMERA_NAMES]
+                    if canonical_view is not None:
+                        last.append(frames[i][-1][:, 2 * envs[i].width:])
+                    frames[i].append(np.concatenate(last, axis=1))
+                    videos.append(str(write_video(out / "videos" / f"{task}_{region}_{k}", frames[i])))
+            bar.update(B)
+            bar.set_postfix({r: successes[r] for r in regions})
     finally:
         bar.close()
-        if own_env:
-            env.close()
-    result = EvalResult(task, method, episodes_per_region, successes, episodes, videos)
+        if not given:
+            for e in envs:
+                e.close()
+    timing["seconds"] = time.perf_counter() - t_start
+    timing["num_envs"] = n_envs
+    timing["env_steps_per_s"] = timing["env_steps"] / max(timing["seconds"], 1e-9)
+    result = EvalResult(task, method, episodes_per_region, successes, episodes, videos, timing)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "results.json").write_text(result.to_json())
@@ -277,20 +352,21 @@ def evaluate_policy(
 
 
 class ExpertPolicy:
-    """The scripted expert as a policy (privileged: it reads the true object poses from ``env``).
+    """The scripted expert as a policy (privileged: it reads the true object poses from the envs).
 
-    An upper bound for the table and a check of the evaluation loop; pass the same ``env`` to
-    :func:`evaluate_policy`.
+    An upper bound for the table and a check of the evaluation loop; pass the same environment(s)
+    to :func:`evaluate_policy` (row i of each batch is ``envs[i]``).
     """
 
-    def __init__(self, env: TabletopEnv):
-        self.env = env
-        self._expert = None
+    def __init__(self, env: TabletopEnv | Sequence[TabletopEnv]):
+        self.envs = [env] if isinstance(env, TabletopEnv) else list(env)
+        self._experts: list | None = None
 
     def reset(self) -> None:
-        self._expert = self.env.expert()
+        self._experts = [e.expert() for e in self.envs]
 
     def select_action(self, observation: dict[str, Any]) -> torch.Tensor:
-        if self._expert is None:
+        if self._experts is None:
             self.reset()
-        return torch.from_numpy(self._expert.act())[None]
+        n = int(observation["observation.state"].shape[0])
+        return torch.from_numpy(np.stack([ex.act() for ex in self._experts[:n]]))

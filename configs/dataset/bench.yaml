@@ -1,3 +1,6 @@
+defaults:
+  - override /canonical@_global_.canonical: fit   # the canonical camera frames this dataset's box
+
 # A MuJoCo benchmark dataset (argus.bench.generate). Generate it first:
 #   python -m argus.bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
 task: pick_place                # pick_place | stack
@@ -8,11 +11,21 @@ cameras: [cam0, cam1]
 in_memory: auto
 hint: python -m argus.bench.generate task=${dataset.task} regime=${dataset.regime} episodes=100 root=${dataset.root}
 generate: null
-canonical:                      # above the middle of the five evaluation regions, looking at the table
+canonical:
+  # canonical=fit (default here): the camera frames `box`, the tasks' placement area (argus.bench.tasks
+  # OBJ_X x OBJ_Y) and working height, seen from `direction` (azimuth, elevation) degrees: mostly top-down
+  # above the middle region (c) (azimuth 90: image axes along the table's), where every region's cameras
+  # see the same surfaces.
+  box: [[0.36, -0.2, 0.0], [0.64, 0.2, 0.12]]
+  direction: [90.0, 75.0]
+  fov_deg: 45.0
+  margin: 0.03
+  image_size: [64, 64]
+  # canonical=perspective / orthographic (look_at): an explicit pose instead
   eye: [0.57, 0.39, 0.69]
   target: [0.5, 0.0, 0.05]
-  fov_deg: 50.0
-  image_size: [96, 96]
   extent: 0.8
-workspace: [[0.0, -0.5, -0.02], [1.0, 0.5, 0.5]]
+# ARGUS keeps the points inside this box (the placement area + 8 cm, up to 0.4 m): the same scene from every region
+workspace: [[0.28, -0.28, -0.02], [0.72, 0.28, 0.4]]
+splat_radius_m: 0.008            # point footprint: about one input pixel at the cameras' distance (no holes)
 yaw_dim: 3                      # action = [x, y, z, yaw, gripper]

@@ -6,3 +6,4 @@ seed: 0
 image_size: null                # null: the training images' size
 max_steps: null                 # null: the task's episode limit
 videos_per_region: 1
+num_envs: null                  # environments stepping together, one policy call per step (null: all, at most 50)

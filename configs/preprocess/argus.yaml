@@ -9,3 +9,4 @@ layer:
   canonical: ${canonical}
   align_mode: pair
   workspace: ${dataset.workspace}
+  radius_world: ${oc.select:dataset.splat_radius_m,null}   # metres (null: the renderer's 0.75 px)

@@ -197,7 +197,7 @@ class DiffuserActorHead(nn.Module):
     def __init__(self, config: DDAConfig, preprocess: Preprocess, state_dim: int, action_dim: int,
                  image_size: tuple[int, int], stats: Mapping[str, Mapping[str, object]] | None = None) -> None:
         super().__init__()
-        if not isinstance(preprocess, (ArgusPreprocess, NonePreprocess)) or type(preprocess).__name__ == "VistaPreprocess":
+        if not isinstance(preprocess, (ArgusPreprocess, NonePreprocess)) or type(preprocess).__name__ == "VistaDepthPreprocess":
             raise ValueError(f"policy=dda needs preprocess=none (sensor depth) or preprocess=argus (aligned cloud); got preprocess={preprocess.name}")
         self.config, self.preprocess = config, preprocess
         self.state_dim, self.action_dim, self.image_size = int(state_dim), int(action_dim), tuple(image_size)

@@ -15,7 +15,9 @@ class DPConfig:
         n_action_steps: actions executed per chunk.
         crop_shape: ``(h, w)`` crop of each view (random in training, centre at inference), applied
             jointly to all channels of a view (image and KYC ray map alike); None = derived from
-            ``crop_ratio`` and the view size (``crop_ratio=1`` = no crop).
+            ``crop_ratio`` and the view size (``crop_ratio=1`` = no crop; None = the preprocessing's
+            ``default_crop_ratio``: 0.9 for raw cameras, 1 for the fixed canonical view, whose framing a
+            crop would only cut).
         resize_shape: ``(h, w)`` resize before cropping (None = keep the view's size).
         vision_backbone: torchvision ResNet name; ``backbone_stages`` how many of its 4 residual
             stages to keep (4 = the paper's full ResNet-18; 1 is a tiny encoder for tests/CPU).
@@ -36,7 +38,7 @@ class DPConfig:
     horizon: int = 16
     n_action_steps: int = 8
     crop_shape: tuple[int, int] | None = None
-    crop_ratio: float = 0.9
+    crop_ratio: float | None = 0.9
     resize_shape: tuple[int, int] | None = None
     vision_backbone: str = "resnet18"
     backbone_stages: int = 4
@@ -69,7 +71,7 @@ class DPConfig:
                 setattr(self, k, tuple(int(x) for x in v))
         self.down_dims = tuple(int(x) for x in self.down_dims)
         self.relative_action_dims = tuple(int(x) for x in self.relative_action_dims)
-        if not 0.0 < self.crop_ratio <= 1.0:
+        if self.crop_ratio is not None and not 0.0 < self.crop_ratio <= 1.0:
             raise ValueError(f"crop_ratio must be in (0, 1]; got {self.crop_ratio}")
         if not 1 <= self.backbone_stages <= 4:
             raise ValueError(f"backbone_stages must be in [1, 4]; got {self.backbone_stages}")

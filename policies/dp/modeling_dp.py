@@ -13,7 +13,7 @@ interface (``forward(batch) -> (loss, info)``, ``predict_action_chunk``, ``selec
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import torch
 from diffusers.schedulers.scheduling_ddim import DDIMScheduler
@@ -24,7 +24,7 @@ from lerobot.policies.diffusion.modeling_diffusion import DiffusionModel, Spatia
 from lerobot.policies.utils import get_output_shape
 from torch import Tensor, nn
 
-from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, obs_to_batch, require_keys
+from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, obs_to_batch, require_keys, row_noise
 from policies.dp.configuration_dp import DPConfig
 from policies.preprocess import Preprocess
 
@@ -103,9 +103,10 @@ class DiffusionPolicyHead(nn.Module):
         c, h, w = next(iter(shapes))
         self.view_names = list(specs)
         crop = config.crop_shape
-        if crop is None and config.crop_ratio < 1.0:
+        ratio = preprocess.default_crop_ratio if config.crop_ratio is None else config.crop_ratio
+        if crop is None and ratio < 1.0:
             base = config.resize_shape or (h, w)
-            crop = (int(base[0] * config.crop_ratio), int(base[1] * config.crop_ratio))
+            crop = (int(base[0] * ratio), int(base[1] * ratio))
         if crop is not None and config.resize_shape is None and (crop[0] > h or crop[1] > w):
             raise ValueError(f"policy.crop_shape must fit in the views of preprocess={preprocess.name} ({h}x{w}); got {list(crop)}")
         rel_state = config.relative_state_dims or config.relative_action_dims
@@ -122,7 +123,7 @@ class DiffusionPolicyHead(nn.Module):
             output_features={ACTION: PolicyFeature(FeatureType.ACTION, (self.action_dim,))},
             device="cpu", n_obs_steps=config.n_obs_steps, horizon=config.horizon, n_action_steps=config.n_action_steps,
             vision_backbone=config.vision_backbone, resize_shape=config.resize_shape, crop_shape=crop,
-            crop_ratio=config.crop_ratio if config.resize_shape is not None else 1.0,
+            crop_ratio=ratio if config.resize_shape is not None else 1.0,
             crop_is_random=True, pretrained_backbone_weights=None, use_group_norm=True,
             spatial_softmax_num_keypoints=config.spatial_softmax_num_keypoints,
             use_separate_rgb_encoder_per_camera=preprocess.separate_encoders and len(self.view_names) > 1,
@@ -186,10 +187,16 @@ class DiffusionPolicyHead(nn.Module):
             act = act + self._current_ref(state_now)[:, None]
         return act
 
-    def reset(self) -> None:
-        """Clear the observation and action queues (call at every episode start)."""
+    def reset(self, seeds: Sequence[int] | None = None) -> None:
+        """Clear the observation and action queues (call at every episode start).
+
+        ``seeds``: one per batch row; each row's sampling noise then comes from its own generator,
+        so an episode's actions do not depend on which episodes share its batch (DDIM is
+        deterministic given that noise).
+        """
         self._obs_queue: deque = deque(maxlen=self.config.n_obs_steps)
         self._action_queue: deque = deque(maxlen=self.config.n_action_steps)
+        self._row_generators = None if seeds is None else [torch.Generator().manual_seed(int(s)) for s in seeds]
 
     @torch.no_grad()
     def select_action(self, obs: Mapping[str, object], noise: Tensor | None = None) -> Tensor:
@@ -210,6 +217,8 @@ class DiffusionPolicyHead(nn.Module):
             v = torch.stack([q[0] for q in self._obs_queue], 1)
             s = torch.stack([q[1] for q in self._obs_queue], 1)
             inputs = {STATE: self.state_norm.normalize(s), OBS_IMAGES: v}
+            if noise is None and self._row_generators is not None:
+                noise = row_noise(self._row_generators, (self.config.horizon, self.action_dim), s)
             chunk = self._sample(inputs, s[:, -1], noise)
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()

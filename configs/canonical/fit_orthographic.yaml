@@ -1,0 +1,6 @@
+# Orthographic canonical camera framing the dataset's canonical box (argus.CanonicalCamera.orthographic_fit).
+_target_: argus.CanonicalCamera.orthographic_fit
+workspace: ${dataset.canonical.box}
+direction: ${dataset.canonical.direction}
+image_size: ${dataset.canonical.image_size}
+margin: ${dataset.canonical.margin}

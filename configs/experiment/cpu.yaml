@@ -1,0 +1,48 @@
+# @package _global_
+# The CPU recipe: Diffusion Policy that learns a benchmark task on a 2-core CPU in under 45 minutes.
+#   python train.py experiment=cpu preprocess=<none|argus|kyc|vista_depth> dataset.task=<pick_place|stack> \
+#       dataset.regime=<fixed|diverse> dataset.root=DIR seed=S
+# The dataset is generated first when dataset.root does not exist (200 demonstrations at 64 px, ~1 min).
+# Why these values (measured; see docs/cpu_recipe.md): x0 ("sample") prediction learns the action chunk
+# several times faster than epsilon prediction at this budget; one observation step and 64 px halve and
+# quarter the encoder cost, which is nearly all of a step; the canonical view is rendered once per frame.
+defaults:
+  - override /dataset: bench
+  - override /policy: dp
+  - override /env: bench
+
+dataset:
+  regime: fixed
+  root: ${paths.data_dir}/bench_${dataset.task}_${dataset.regime}_cpu64
+  generate:
+    kind: bench
+    episodes: 200
+    image_size: 64
+    seed: 0
+steps: 3500
+batch_size: 64
+num_workers: 0
+torch_threads: 1
+save_freq: 500
+log_freq: 50
+eval_freq: 0
+device: cpu
+precompute_views: true
+optim:
+  lr: 1.0e-3
+  warmup_steps: 200
+ema:
+  decay: 0.999
+policy:
+  n_obs_steps: 1
+  backbone_stages: 1
+  spatial_softmax_num_keypoints: 32
+  down_dims: [64, 128, 256]
+  diffusion_step_embed_dim: 64
+  crop_ratio: null              # the preprocessing decides: 0.9 for raw cameras, 1 (none) for the canonical view
+  prediction_type: sample
+  num_inference_steps: 10
+env:
+  regions: [a]
+  episodes_per_region: 10
+  seed: 1                       # validation layouts while tuning; report with env.seed=0

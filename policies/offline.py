@@ -1,0 +1,131 @@
+"""Offline action error of a trained head on dataset frames (training or held-out episodes).
+
+    python -m policies.offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [seed=0]
+
+For ``frames`` frames drawn evenly from the dataset, the head predicts its action chunk from the
+frame's observation history (what ``select_action`` would execute: ``n_action_steps`` actions)
+and the chunk is compared with the expert's actions at the same steps:
+
+- ``pos_cm``: mean / median end-effector target error (cm) over the executed steps;
+- ``hold_cm``: the same for "hold still" (the current end-effector position): a floor to beat;
+- ``yaw_deg`` (if the action has a yaw), ``grip_wrong``: gripper command on the wrong side of 0.5.
+
+Steps past the episode end (padding) are left out. Use it on the training dataset (does the head
+fit its data?) and on a held-out one written with another ``seed`` (does it generalise?).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from policies.common import ACTION, STATE
+
+__all__ = ["offline_error", "main"]
+
+
+def _frames_dataset(policy: nn.Module, root: str | Path):
+    import logging
+
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)  # torchcodec probe noise
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from policies.data import InMemoryFrames
+    from policies.factory import delta_timestamps
+
+    root = Path(root)
+    if not (root / "meta" / "info.json").is_file():
+        raise ValueError(f"root must be a LeRobot dataset directory (with meta/info.json); got {str(root)!r}")
+    plain = LeRobotDataset("argus/offline", root=str(root), depth_output_unit="m")
+    dts = delta_timestamps(policy.config, policy.preprocess, plain.meta.fps, plain.meta.features)
+    missing = [k for k in dts if k not in plain.meta.features]
+    if missing:
+        raise ValueError(f"dataset {root} lacks {missing}, which this checkpoint's head reads")
+    return InMemoryFrames(plain, dts)
+
+
+def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_size: int = 64,
+                  seed: int = 0) -> dict[str, Any]:
+    """Predicted vs expert action chunks on ``frames`` frames of the dataset at ``root`` (see the module doc)."""
+    from policies.factory import batch_to_device
+
+    if frames < 1:
+        raise ValueError(f"frames must be >= 1; got {frames}")
+    ds = _frames_dataset(policy, root)
+    dev = next(policy.parameters()).device
+    idx = np.unique(np.linspace(0, len(ds) - 1, min(frames, len(ds))).round().astype(int))
+    cfg = policy.config
+    start, n = cfg.n_obs_steps - 1, cfg.n_action_steps
+    gen = torch.Generator().manual_seed(int(seed))
+    pos, hold, yaw, grip, valid = [], [], [], [], []
+    policy.eval()
+    for s in range(0, len(idx), batch_size):
+        items = [ds[int(i)] for i in idx[s:s + batch_size]]
+        batch = batch_to_device(torch.utils.data.default_collate(items), dev)
+        target = batch[ACTION][:, start:start + n]
+        pad = batch["action_is_pad"][:, start:start + n]
+        obs = {k: v for k, v in batch.items() if k != ACTION and not k.endswith("_is_pad")}
+        noise = torch.randn((len(items), cfg.horizon, policy.action_dim), generator=gen).to(dev)
+        with torch.no_grad():
+            pred = policy.predict_action_chunk(obs, noise=noise)
+        now = batch[STATE][:, -1]
+        pos.append((pred[..., :3] - target[..., :3]).norm(dim=-1))
+        hold.append((now[:, None, :3] - target[..., :3]).norm(dim=-1))
+        if policy.action_dim == 5:
+            d = pred[..., 3] - target[..., 3]
+            yaw.append(torch.rad2deg(torch.atan2(torch.sin(d), torch.cos(d))).abs())
+        grip.append(((pred[..., -1] > 0.5) != (target[..., -1] > 0.5)).float())
+        valid.append(~pad)
+    v = torch.cat(valid).flatten().cpu()
+    pick = lambda xs: torch.cat(xs).flatten().cpu()[v].numpy()  # noqa: E731
+    p, h, g = pick(pos) * 100, pick(hold) * 100, pick(grip)
+    out = {"root": str(root), "frames": int(len(idx)), "steps": int(v.sum()),
+           "pos_cm": {"mean": float(p.mean()), "median": float(np.median(p)), "p90": float(np.percentile(p, 90))},
+           "hold_cm": {"mean": float(h.mean()), "median": float(np.median(h))},
+           "grip_wrong": float(g.mean())}
+    if yaw:
+        y = pick(yaw)
+        out["yaw_deg"] = {"mean": float(y.mean()), "median": float(np.median(y))}
+    return out
+
+
+def _parse(argv: Sequence[str]) -> dict[str, str]:
+    known = {"checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema"}
+    out = {}
+    for a in argv:
+        if "=" not in a:
+            raise ValueError(f"arguments must be key=value (keys: {', '.join(sorted(known))}); got {a!r}")
+        k, v = a.split("=", 1)
+        if k not in known:
+            raise ValueError(f"unknown option {k!r}; expected one of {', '.join(sorted(known))}")
+        out[k] = v
+    for k in ("checkpoint", "root"):
+        if k not in out:
+            raise ValueError(f"{k}=... is required (usage: python -m policies.offline checkpoint=PATH root=DATASET)")
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from policies.evaluation import load_policy
+
+    try:
+        a = _parse(list(sys.argv[1:] if argv is None else argv))
+        policy, ckpt = load_policy(a["checkpoint"], a.get("device", "cpu"), a.get("use_ema", "true").lower() != "false")
+        res = offline_error(policy, a["root"], int(a.get("frames", 256)), int(a.get("batch_size", 64)), int(a.get("seed", 0)))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    res["checkpoint"], res["step"] = str(a["checkpoint"]), int(ckpt["step"])
+    print(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
