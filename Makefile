@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo quickstart test test-slow test-all bench bench-vggt bench-sim bench-train data-bench clean
+.PHONY: install sysdeps demo quickstart cpu-recipe test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs).
 SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml | sysdeps
 	@if [ -z "$(PYTHON312)" ]; then echo "error: python3.12 not found (install Python 3.12 or set PYTHON312=/path/to/python3.12)"; exit 1; fi
 	@test -x $(PY) || $(PYTHON312) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[all,dev]'
 	@touch $(STAMP)
 
 install: $(STAMP)
@@ -53,6 +53,12 @@ bench-sim: $(STAMP)
 bench-train: $(STAMP)
 	$(PY) benchmarks/train.py
 
+bench-eval: $(STAMP)
+	$(PY) benchmarks/eval.py
+
+bench-canonical: $(STAMP)
+	$(PY) benchmarks/canonical.py
+
 ## 100 diverse-regime demonstrations per task (about 3 minutes each on 2 cores).
 data-bench: $(STAMP)
 	$(PY) -m argus.bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
@@ -63,6 +69,11 @@ quickstart: $(STAMP)
 	$(PY) -m argus.bench.generate task=pick_place regime=fixed episodes=10 root=data/bench_pick_place_fixed image_size=64
 	$(PY) train.py experiment=smoke dataset=bench dataset.regime=fixed preprocess=argus steps=200 hydra.run.dir=outputs/quickstart
 	$(PY) eval.py checkpoint=outputs/quickstart/checkpoints/last.pt env.episodes_per_region=2
+
+## The CPU recipe (docs/cpu_recipe.md): DP + ARGUS that learns pick_place on 2 cores (30-45 min), then its evaluation.
+cpu-recipe: $(STAMP)
+	$(PY) train.py experiment=cpu preprocess=argus hydra.run.dir=outputs/cpu_argus
+	$(PY) eval.py checkpoint=outputs/cpu_argus/checkpoints/last.pt env.regions=[a] env.episodes_per_region=10 env.seed=0 hydra.run.dir=outputs/cpu_argus/eval
 
 clean:
 	rm -rf outputs multirun .pytest_cache

@@ -51,6 +51,8 @@ class AlignedCloud:
     scale: Tensor
     T_world_model: Tensor
     pair: Tensor
+    grid: tuple[int, int, int] = (0, 0, 0)
+    """``(V, h, w)``: the reconstruction grid the N points come from, in order (N = V * h * w)."""
 
 
 def largest_baseline_pair(T_world_cam: Tensor) -> tuple[Tensor, Tensor]:
@@ -216,4 +218,5 @@ def align_to_world(
         mask &= ((pts >= box[:, None, 0]) & (pts <= box[:, None, 1])).all(-1)
     colors = rec.colors.reshape(B, V * h * w, 3)
     feats = rec.features.reshape(B, V * h * w, -1) if rec.features is not None else None
-    return AlignedCloud(points=pts, mask=mask, colors=colors, features=feats, scale=s, T_world_model=T, pair=pair)
+    return AlignedCloud(points=pts, mask=mask, colors=colors, features=feats, scale=s, T_world_model=T, pair=pair,
+                        grid=(V, h, w))

@@ -2,14 +2,44 @@
 
 Every check raises ``ValueError`` whose message names the argument, what was expected and what
 came (see ``CONVENTIONS.md``). Internals trust their inputs; only public entry points call these.
+
+Shape, dtype and device checks are free. Checks of *values* (finite, in range, rigid, invertible)
+read tensors back to the host, a device sync per call; :func:`set_value_checks` (or the
+``value_checks(False)`` context) switches them off for a training loop whose inputs were checked
+once, as kornia's ``KORNIA_CHECK`` switch does.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 
 import torch
 from torch import Tensor
+
+
+_VALUE_CHECKS = True
+
+
+def set_value_checks(enabled: bool) -> bool:
+    """Turn the value checks on or off (process-wide); returns the previous setting."""
+    global _VALUE_CHECKS
+    prev, _VALUE_CHECKS = _VALUE_CHECKS, bool(enabled)
+    return prev
+
+
+def value_checks_enabled() -> bool:
+    return _VALUE_CHECKS
+
+
+@contextlib.contextmanager
+def value_checks(enabled: bool) -> Iterator[None]:
+    """Context in which the value checks are ``enabled`` (restored afterwards)."""
+    prev = set_value_checks(enabled)
+    try:
+        yield
+    finally:
+        set_value_checks(prev)
 
 
 def _shape(t: Tensor) -> str:
@@ -44,13 +74,8 @@ def check_shape(x: Tensor, name: str, spec: Sequence[int | str | None], desc: st
     return sizes
 
 
-def check_match(name: str, got: int, expected: int, what: str) -> None:
-    if got != expected:
-        raise ValueError(f"{name}: {what} must be {expected}; got {got}")
-
-
 def check_finite(x: Tensor, name: str) -> None:
-    if x.is_floating_point() and not bool(torch.isfinite(x).all()):
+    if _VALUE_CHECKS and x.is_floating_point() and not bool(torch.isfinite(x).all()):
         bad = int((~torch.isfinite(x)).sum())
         raise ValueError(f"{name} must be finite; got {bad} non-finite value(s)")
 
@@ -68,6 +93,8 @@ def check_same_device(**tensors: Tensor | None) -> torch.device:
 
 def check_rigid(T: Tensor, name: str, atol: float = 1e-4) -> None:
     """``T [..., 4, 4]`` must be a rigid transform: orthonormal R with det +1, last row 0 0 0 1."""
+    if not _VALUE_CHECKS:
+        return
     check_finite(T, name)
     R = T[..., :3, :3].double()
     eye = torch.eye(3, dtype=R.dtype, device=R.device)
@@ -87,6 +114,8 @@ def check_rigid(T: Tensor, name: str, atol: float = 1e-4) -> None:
 
 def check_intrinsics(K: Tensor, name: str) -> None:
     """``K [..., 3, 3]`` must be a finite, invertible pinhole matrix with positive focal lengths."""
+    if not _VALUE_CHECKS:
+        return
     check_finite(K, name)
     fx, fy = K[..., 0, 0], K[..., 1, 1]
     if bool((fx <= 0).any()) or bool((fy <= 0).any()):

@@ -30,6 +30,8 @@ __all__ = [
     "umeyama",
     "plucker_rays",
     "scale_intrinsics",
+    "grid_subsample",
+    "subsample_intrinsics",
 ]
 
 
@@ -166,4 +168,22 @@ def plucker_rays(K: Tensor, T_world_cam: Tensor, image_size: tuple[int, int]) ->
 def scale_intrinsics(K: Tensor, sx: float, sy: float) -> Tensor:
     """Intrinsics of an image resized by (sx, sy): pixel-centre convention keeps c' = s c."""
     S = torch.diag(torch.tensor([sx, sy, 1.0], dtype=K.dtype, device=K.device))
+    return S @ K
+
+
+def grid_subsample(x: Tensor, stride: int, channels_last: bool = False) -> Tensor:
+    """Every ``stride``-th pixel of ``x [..., H, W]`` (or ``[..., H, W, C]``), at rows/cols ``stride * j + (stride - 1) // 2``.
+
+    The one pixel grid of the project's strided clouds: :func:`subsample_intrinsics` gives its exact K.
+    """
+    o = (int(stride) - 1) // 2
+    return x[..., o::stride, o::stride, :] if channels_last else x[..., o::stride, o::stride]
+
+
+def subsample_intrinsics(K: Tensor, stride: int) -> Tensor:
+    """``K [..., 3, 3]`` of the :func:`grid_subsample` grid: old centre ``stride*j + o + 0.5`` -> new centre ``j + 0.5``."""
+    st = int(stride)
+    o = (st - 1) // 2
+    c = 0.5 - (o + 0.5) / st
+    S = torch.tensor([[1 / st, 0, c], [0, 1 / st, c], [0, 0, 1]], dtype=K.dtype, device=K.device)
     return S @ K

@@ -11,7 +11,7 @@ from torch.profiler import record_function
 
 from argus.align import AlignedCloud, AlignMode, align_to_world
 from argus.camera import CanonicalCamera
-from argus.checks import check_finite, check_intrinsics, check_rigid, check_same_device, check_shape
+from argus.checks import check_finite, check_intrinsics, check_rigid, check_same_device, check_shape, value_checks_enabled
 from argus.geometry import pixel_rays
 from argus.reconstruction.base import Reconstruction
 from argus.render import DEFAULT_RADIUS_PX, DEFAULT_TEMPERATURE, splat
@@ -64,9 +64,10 @@ def validate_views(
     if not images.is_floating_point():
         raise ValueError(f"images must be float in [0, 1] or uint8; got dtype {images.dtype}")
     check_finite(images, "images")
-    lo, hi = float(images.min()), float(images.max())
-    if lo < 0.0 or hi > 1.0:
-        raise ValueError(f"images must be in [0, 1]; got values in [{lo:.3g}, {hi:.3g}]")
+    if value_checks_enabled():
+        lo, hi = float(images.min()), float(images.max())
+        if lo < 0.0 or hi > 1.0:
+            raise ValueError(f"images must be in [0, 1]; got values in [{lo:.3g}, {hi:.3g}]")
     check_shape(intrinsics, "intrinsics", (B, V, 3, 3), f"[B, V, 3, 3] with B={B}, V={V} matching images")
     check_shape(extrinsics, "extrinsics", (B, V, 4, 4), f"[B, V, 4, 4] with B={B}, V={V} matching images")
     if depth is not None:

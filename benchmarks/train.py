@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         "argus_online": base + ["preprocess=argus"],
         "argus_cache": base + ["preprocess=argus", "cache.enabled=true"],
     }
-    from argus.cache import ensure_cache
+    from policies.cache import ensure_cache
 
     t = time.perf_counter()
     ensure_cache(compose(runs["argus_cache"] + [f"output_dir={work / 'prep'}"]))

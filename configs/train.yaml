@@ -41,10 +41,11 @@ ema:
   decay: 0.9999
   power: 0.75
 
+value_checks: true              # false: skip the layer's checks of input *values* (each reads tensors back: a device sync)
 precompute_views: false         # preprocess=argus: render each frame's canonical view once, in memory, before training
 
 cache:
-  enabled: false                # train DP on the precomputed canonical view (python -m argus.cache)
+  enabled: false                # train DP on the precomputed canonical view (python -m policies.cache)
   root: ${paths.cache_dir}
 
 debug:

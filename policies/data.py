@@ -17,6 +17,16 @@ import numpy as np
 import torch
 
 
+def episode_bounds(ep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame ``[start, end)`` of its episode, for an ``episode_index`` column whose episodes are
+    contiguous (as in a LeRobot v3 dataset, or after a stable sort)."""
+    ep = np.asarray(ep)
+    change = np.flatnonzero(np.diff(ep)) + 1
+    starts, ends = np.concatenate([[0], change]), np.concatenate([change, [len(ep)]])
+    which = np.searchsorted(starts, np.arange(len(ep)), side="right") - 1
+    return starts[which], ends[which]
+
+
 def can_load_in_memory(dataset: Any, keys: Sequence[str], max_bytes: float = 4e9) -> bool:
     """True when every key is a parquet column (no videos) and the columns fit in ``max_bytes``."""
     video = set(getattr(dataset.meta, "video_keys", []) or [])
@@ -57,11 +67,7 @@ class InMemoryFrames(torch.utils.data.Dataset):
         ep = np.asarray(cols["episode_index"])
         self.index = torch.from_numpy(np.asarray(cols["index"]))
         self.episode_index = torch.from_numpy(ep)
-        # [start, end) of each frame's episode (frames of an episode are contiguous in a v3 dataset).
-        change = np.flatnonzero(np.diff(ep)) + 1
-        starts, ends = np.concatenate([[0], change]), np.concatenate([change, [len(ep)]])
-        which = np.searchsorted(starts, np.arange(len(ep)), side="right") - 1
-        self.start, self.end = starts[which], ends[which]
+        self.start, self.end = episode_bounds(ep)
 
     def __len__(self) -> int:
         return len(self.index)

@@ -18,7 +18,9 @@ import torch
 from torch import nn
 
 from policies.preprocess import ArgusPreprocess
-from policies.training import load_checkpoint, load_weights, rebuild_policy, resolve_device
+from policies.build import rebuild_policy
+from policies.checkpoint import check_reconstruction, load_checkpoint, load_weights
+from policies.distributed import resolve_device
 
 log = logging.getLogger("argus.eval")
 
@@ -27,6 +29,7 @@ def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_
     """Policy from a training checkpoint (config stored in it), EMA weights by default, in eval mode."""
     ckpt = load_checkpoint(checkpoint, map_location="cpu")
     policy = rebuild_policy(ckpt["signature"])
+    check_reconstruction(ckpt["signature"].get("reconstruction"), policy, checkpoint)
     load_weights(policy, ckpt["model"], checkpoint)
     if use_ema and ckpt.get("ema") is not None:
         shadow = ckpt["ema"]["shadow_params"]
@@ -55,7 +58,7 @@ def canonical_view_fn(policy: nn.Module):
 
 
 def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int, out_dir: str | Path | None,
-                  method: str, device: torch.device, progress: bool = True):
+                  method: str, device: torch.device, progress: bool = True, meta: Mapping[str, Any] | None = None):
     """One :func:`argus.bench.evaluate.evaluate_policy` run from an ``env`` config node.
 
     ``image_size``: the training images' size (the checkpoint's); ``env.image_size`` overrides it.
@@ -69,7 +72,7 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         seed=int(env_cfg["seed"]), image_size=int(env_cfg.get("image_size") or image_size),
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
-        num_envs=env_cfg.get("num_envs"),
+        num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), **(meta or {})},
     )
 
 
@@ -88,7 +91,8 @@ def evaluate_expert(cfg: Mapping[str, Any]):
             ExpertPolicy(envs), str(env_cfg["task"]), regions=list(env_cfg["regions"]),
             episodes_per_region=int(env_cfg["episodes_per_region"]), seed=int(env_cfg["seed"]),
             max_steps=env_cfg.get("max_steps"), method=str(cfg.get("method") or "expert"), out_dir=cfg["out_dir"],
-            videos_per_region=int(env_cfg.get("videos_per_region", 1)), env=envs, progress=bool(cfg.get("progress", True)))
+            videos_per_region=int(env_cfg.get("videos_per_region", 1)), env=envs, progress=bool(cfg.get("progress", True)),
+            meta={"machine": machine(), "eval_seed": int(env_cfg["seed"])})
     finally:
         for e in envs:
             e.close()
@@ -111,12 +115,12 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     train_cfg = ckpt.get("config", {})
     method = cfg.get("method") or train_cfg.get("task_name") or "policy"
     log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
-    res = run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device, bool(cfg.get("progress", True)))
-    res.timing.update(checkpoint=str(cfg["checkpoint"]), step=int(ckpt["step"]), train_seconds=ckpt.get("train_seconds"),
-                      train_task=train_cfg.get("task_name"), train_seed=train_cfg.get("seed"),
-                      train_dataset={k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},
-                      machine=machine())
-    return res
+    meta = {"checkpoint": str(cfg["checkpoint"]), "step": int(ckpt["step"]), "train_seconds": ckpt.get("train_seconds"),
+            "train_task": train_cfg.get("task_name"), "train_seed": train_cfg.get("seed"),
+            "train_dataset": {k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},
+            "eval_seed": int(cfg["env"]["seed"])}
+    return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
+                         bool(cfg.get("progress", True)), meta)
 
 
 def machine() -> str:

@@ -10,22 +10,10 @@ import torch
 from torch import nn
 
 from policies.common import ACTION, STATE, K_key, T_key, depth_key, image_key
+from policies.data import episode_bounds
 from policies.preprocess import Preprocess
 
-__all__ = ["delta_timestamps", "compute_stats", "make_policy", "policy_config_class", "dataset_image_size"]
-
-
-def policy_config_class(name: str):
-    """``"dp"`` / ``"dda"`` -> config dataclass."""
-    if name == "dp":
-        from policies.dp import DPConfig
-
-        return DPConfig
-    if name == "dda":
-        from policies.dda import DDAConfig
-
-        return DDAConfig
-    raise ValueError(f"policy name must be 'dp' or 'dda'; got {name!r}")
+__all__ = ["delta_timestamps", "compute_stats", "make_policy", "dataset_image_size"]
 
 
 def delta_timestamps(config: Any, preprocess: Preprocess, fps: int, features: Mapping[str, object]) -> dict[str, list[float]]:
@@ -41,15 +29,6 @@ def delta_timestamps(config: Any, preprocess: Preprocess, fps: int, features: Ma
     out = {k: obs for k in keys}
     out[ACTION] = [i / fps for i in config.action_delta_indices]
     return out
-
-
-def _episode_bounds(ep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame [start, end) of its episode, for a sorted ``episode_index`` column."""
-    change = np.flatnonzero(np.diff(ep)) + 1
-    starts = np.concatenate([[0], change])
-    ends = np.concatenate([change, [len(ep)]])
-    which = np.searchsorted(starts, np.arange(len(ep)), side="right") - 1
-    return starts[which], ends[which]
 
 
 def compute_stats(dataset: Any, config: Any) -> dict[str, dict[str, np.ndarray]]:
@@ -70,7 +49,7 @@ def compute_stats(dataset: Any, config: Any) -> dict[str, dict[str, np.ndarray]]
     ep = np.asarray(cols["episode_index"])
     order = np.argsort(ep, kind="stable")
     act, state, ep = act[order], state[order], ep[order]
-    s, e = _episode_bounds(ep)
+    s, e = episode_bounds(ep)
     i = np.arange(len(ep))
     ref = np.zeros_like(act)
     a_dims = list(config.relative_action_dims)

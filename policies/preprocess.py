@@ -43,7 +43,9 @@ class Preprocess(nn.Module):
     #: the head uses one encoder per view (False: one view, or a shared encoder)
     separate_encoders: bool = True
     #: random-crop ratio a head uses when its config leaves it open (``crop_ratio: null``)
-    default_crop_ratio: float = 0.9
+    default_crop_ratio: float = 0.8
+    #: action representation a head uses when its config leaves it open (``action_mode: null``)
+    default_action_mode: str = "absolute"
 
     def __init__(self, cameras: Sequence[str]) -> None:
         super().__init__()
@@ -88,10 +90,6 @@ class Preprocess(nn.Module):
         """``batch`` ``[B, T, ...]`` streams -> ``{"views": [B, T, N, C, h, w]}`` (plus head-specific extras)."""
         raise NotImplementedError
 
-    def signature(self) -> dict:
-        """What identifies this preprocessing's outputs (for caches and checkpoint checks)."""
-        return {"name": self.name, "cameras": self.cameras}
-
 
 class NonePreprocess(Preprocess):
     """The raw camera images, one view per camera."""
@@ -111,6 +109,7 @@ class KYCPreprocess(Preprocess):
 
     name = "kyc"
     requires_calibration = True
+    default_action_mode = "relative"  # KYC's recipe: actions relative to the end effector
 
     def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
         return {c: (9, *image_size) for c in self.cameras}
@@ -137,7 +136,7 @@ class ArgusPreprocess(Preprocess):
     name = "argus"
     requires_calibration = True
     separate_encoders = False
-    default_crop_ratio = 1.0  # the canonical camera is fixed and frames the workspace: a crop cuts it
+    default_crop_ratio = 0.9  # a small shift only: the canonical camera frames the workspace with a margin for it
 
     def __init__(self, layer: nn.Module, cameras: Sequence[str], use_depth: bool | None = None, append_mask: bool = False) -> None:
         super().__init__(cameras)
@@ -198,11 +197,6 @@ class ArgusPreprocess(Preprocess):
         if self.append_mask:
             x = torch.cat([x, out.mask.to(x.dtype)], dim=1)
         return {"views": x.reshape(B, T, 1, *x.shape[1:])}
-
-    def signature(self) -> dict:
-        sig = super().signature()
-        sig.update(use_depth=self.use_depth, append_mask=self.append_mask, layer=repr(self.layer))
-        return sig
 
 
 class VistaDepthPreprocess(NonePreprocess):
@@ -270,8 +264,3 @@ class VistaDepthPreprocess(NonePreprocess):
         out = img.flatten(0, 2).clone()
         out[sel] = rendered.to(dt).clamp(0, 1)
         return {"views": out.reshape(B, Tn, V, 3, H, W)}
-
-    def signature(self) -> dict:
-        sig = super().signature()
-        sig.update(p=self.p, arc_deg=self.arc_deg, elevation_deg=self.elevation_deg, translate_m=self.translate_m)
-        return sig

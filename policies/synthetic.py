@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from argus.geometry import look_at, pixel_rays
+from argus.geometry import intrinsics_from_fov, look_at, pixel_rays
 
 __all__ = ["camera_features", "render_plane_scene", "make_synthetic_dataset", "synthetic_camera"]
 
@@ -27,7 +27,7 @@ def synthetic_camera(
     azimuth_deg: float, elevation_deg: float = 55.0, radius: float = 0.9, fov_deg: float = 60.0,
     image_size: tuple[int, int] = (32, 32),
 ) -> tuple[Tensor, Tensor]:
-    """Pinhole camera on a sphere around the table centre.
+    """Pinhole camera on a sphere around the table centre (``fov_deg`` vertical, as everywhere).
 
     Returns ``K [3, 3]`` for ``image_size`` and ``T_world_cam [4, 4]`` (OpenCV axes).
     """
@@ -35,9 +35,7 @@ def synthetic_camera(
     az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
     eye = torch.tensor([radius * math.cos(el) * math.cos(az), radius * math.cos(el) * math.sin(az), radius * math.sin(el)])
     T = look_at(eye, torch.zeros(3), torch.tensor([0.0, 0.0, 1.0]))
-    f = 0.5 * w / math.tan(math.radians(fov_deg) / 2)
-    K = torch.tensor([[f, 0.0, w / 2], [0.0, f, h / 2], [0.0, 0.0, 1.0]])
-    return K, T
+    return intrinsics_from_fov(fov_deg, (h, w)), T
 
 
 def render_plane_scene(

@@ -26,313 +26,33 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import random
 import time
-from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
-from policies.common import ACTION, STATE
-from policies.factory import batch_to_device, compute_stats, dataset_image_size, delta_timestamps, make_policy
-from policies.preprocess import ArgusPreprocess, Preprocess
+from policies.build import _instantiate, build
+from policies.checkpoint import (
+    CHECKPOINT_FORMAT, atomic_torch_save, check_signature, load_checkpoint, load_weights, policy_state_dict, rng_state,
+    set_rng_state,
+)
+from policies.distributed import Dist, EpochSampler, init_distributed
+from policies.factory import batch_to_device
 
 log = logging.getLogger("argus.train")
-
-CHECKPOINT_FORMAT = "argus-policy-checkpoint/1"
 
 
 class TrainingInterrupted(RuntimeError):
     """Raised by ``debug.interrupt_after_step`` to simulate a killed run (tests)."""
 
 
-# --------------------------------------------------------------------------------------- data
-class EpochSampler(torch.utils.data.Sampler[int]):
-    """Random permutation per epoch, a pure function of (seed, epoch), starting at ``start``.
 
-    With ``world_size > 1`` rank ``r`` takes ``perm[r::world_size]`` truncated to
-    ``n // world_size`` indices (disjoint across ranks, equally long); ``start`` counts within
-    that slice. ``world_size=1`` is the whole permutation, as before.
-    """
-
-    def __init__(self, n: int, seed: int, epoch: int = 0, start: int = 0, rank: int = 0, world_size: int = 1) -> None:
-        self.n, self.seed, self.epoch, self.start = int(n), int(seed), int(epoch), int(start)
-        self.rank, self.world_size = int(rank), int(world_size)
-        if self.world_size < 1 or not 0 <= self.rank < self.world_size:
-            raise ValueError(f"rank must be in [0, world_size); got rank={rank}, world_size={world_size}")
-
-    @staticmethod
-    def per_rank(n: int, world_size: int) -> int:
-        return int(n) if world_size == 1 else int(n) // int(world_size)
-
-    def __iter__(self) -> Iterator[int]:
-        g = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
-        perm = torch.randperm(self.n, generator=g)
-        if self.world_size > 1:
-            perm = perm[self.rank:self.per_rank(self.n, self.world_size) * self.world_size:self.world_size]
-        yield from perm[self.start:].tolist()
-
-    def __len__(self) -> int:
-        return self.per_rank(self.n, self.world_size) - self.start
-
-
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        dev = torch.device(name)
-    except RuntimeError:
-        raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N'; got {name!r}") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device={name} but CUDA is not available here; use device=cpu or device=auto")
-    return dev
-
-
-# --------------------------------------------------------------------------------- distributed
-class Dist:
-    """The torchrun process group as the loop sees it (``world_size == 1``: plain single process)."""
-
-    def __init__(self, rank: int = 0, local_rank: int = 0, world_size: int = 1, owns_group: bool = False) -> None:
-        self.rank, self.local_rank, self.world_size, self.owns_group = rank, local_rank, world_size, owns_group
-
-    @property
-    def enabled(self) -> bool:
-        return self.world_size > 1
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-    def barrier(self) -> None:
-        if self.enabled:
-            torch.distributed.barrier()
-
-    def all_gather(self, obj: Any) -> list[Any]:
-        if not self.enabled:
-            return [obj]
-        out: list[Any] = [None] * self.world_size
-        torch.distributed.all_gather_object(out, obj)
-        return out
-
-    def broadcast(self, obj: Any) -> Any:
-        if not self.enabled:
-            return obj
-        box = [obj]
-        torch.distributed.broadcast_object_list(box, src=0)
-        return box[0]
-
-    def mean(self, x: torch.Tensor) -> torch.Tensor:
-        if not self.enabled:
-            return x
-        x = x.detach().clone()
-        torch.distributed.all_reduce(x)
-        return x / self.world_size
-
-    def close(self) -> None:
-        if self.owns_group and torch.distributed.is_initialized():
-            torch.distributed.destroy_process_group()
-            self.owns_group = False
-
-
-def init_distributed(device_name: str) -> tuple[Dist, torch.device]:
-    """From torchrun's env (``WORLD_SIZE``, ``RANK``, ``LOCAL_RANK``): join the group, pick the device."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
-        return Dist(), resolve_device(device_name)
-    rank, local_rank = int(os.environ["RANK"]), int(os.environ.get("LOCAL_RANK", "0"))
-    dev = resolve_device(device_name)
-    if dev.type == "cuda":
-        if local_rank >= torch.cuda.device_count():
-            raise ValueError(f"LOCAL_RANK={local_rank} but only {torch.cuda.device_count()} CUDA devices are visible; "
-                             "use --nproc_per_node <= the GPU count")
-        dev = torch.device("cuda", local_rank)
-        torch.cuda.set_device(dev)
-    backend = "nccl" if dev.type == "cuda" else "gloo"
-    owns = not torch.distributed.is_initialized()
-    if owns:
-        torch.distributed.init_process_group(backend=backend, device_id=dev if dev.type == "cuda" else None)
-    return Dist(rank, local_rank, world, owns), dev
-
-
-def open_dataset_meta(dcfg: DictConfig):
-    """Dataset metadata, generating the synthetic dataset first when configured and missing."""
-    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-    root = Path(str(dcfg.root))
-    if not (root / "meta" / "info.json").exists():
-        gen = dcfg.get("generate")
-        if gen is not None and gen.get("kind") == "bench":
-            from argus.bench.dataset import GenerateConfig, generate
-
-            log.info("generating %d %s/%s demonstrations at %d px in %s", int(gen.episodes), dcfg.task, dcfg.regime,
-                     int(gen.image_size), root)
-            generate(GenerateConfig(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes), root=str(root),
-                                    repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)), image_size=int(gen.image_size)))
-        elif gen is not None and gen.get("kind", "synthetic") == "synthetic":
-            from policies.synthetic import make_synthetic_dataset
-
-            log.info("generating synthetic dataset at %s", root)
-            make_synthetic_dataset(root, episodes=int(gen.episodes), steps=int(gen.steps), image_size=tuple(gen.image_size),
-                                   cameras=tuple(dcfg.cameras), regime=str(dcfg.get("regime", "fixed")), seed=int(gen.seed),
-                                   repo_id=str(dcfg.repo_id))
-        else:
-            hint = dcfg.get("hint") or "python -m argus.bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir>"
-            raise ValueError(f"dataset.root must be a LeRobot dataset; got {str(root)!r} (no meta/info.json). Write one with: {hint}")
-    return LeRobotDatasetMetadata(str(dcfg.repo_id), root=root)
-
-
-def _instantiate(node: DictConfig, name: str) -> Any:
-    """``hydra.utils.instantiate`` with a one-line ValueError naming the config group on failure."""
-    from hydra.errors import InstantiationException
-
-    try:
-        return instantiate(node)
-    except InstantiationException as e:
-        cause = e.__cause__ or e
-        if isinstance(cause, ValueError):
-            raise ValueError(f"{name}: {cause}") from None
-        raise ValueError(f"{name} config could not be built ({type(cause).__name__}: {cause})") from None
-
-
-def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]:
-    """Dataset (with delta_timestamps), preprocessing and policy from a composed config."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    if cfg.get("cache") and cfg.cache.get("enabled"):
-        from argus.cache import ensure_cache
-
-        cfg = ensure_cache(cfg)
-    meta = open_dataset_meta(cfg.dataset)
-    preprocess: Preprocess = _instantiate(cfg.preprocess, "preprocess")
-    if not isinstance(preprocess, Preprocess):
-        raise ValueError(f"preprocess must build a policies.preprocess.Preprocess; got {type(preprocess).__name__}")
-    if str(cfg.policy.get("_target_", "")).endswith("DDAConfig") and preprocess.name not in ("none", "argus"):
-        raise ValueError(f"policy=dda needs preprocess=none (sensor depth) or preprocess=argus (aligned cloud); got preprocess={preprocess.name}")
-    preprocess.check_features(meta.features, dataset=f"dataset {cfg.dataset.root}")
-    pcfg = _instantiate(cfg.policy, "policy")
-    dts = delta_timestamps(pcfg, preprocess, meta.fps, meta.features)
-    kwargs = {"depth_output_unit": "m"} if any(k.startswith("observation.depth.") for k in dts) else {}
-    in_memory = cfg.dataset.get("in_memory", "auto")
-    if in_memory not in ("auto", True, False):
-        raise ValueError(f"dataset.in_memory must be auto, true or false; got {in_memory!r}")
-    dataset = None
-    if in_memory is not False:
-        from policies.data import InMemoryFrames, can_load_in_memory
-
-        plain = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), **kwargs)
-        if in_memory is True or can_load_in_memory(plain, list(dts)):
-            dataset = InMemoryFrames(plain, dts)
-    if dataset is None:
-        dataset = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), delta_timestamps=dts, **kwargs)
-    if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess):
-        from policies.data import InMemoryFrames, precompute_views
-
-        if not isinstance(dataset, InMemoryFrames):
-            raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
-        precompute_views(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
-    state_dim = int(meta.features[STATE]["shape"][0])
-    action_dim = int(meta.features[ACTION]["shape"][0])
-    image_size = dataset_image_size(meta.features, preprocess.cameras)
-    stats = compute_stats(plain if in_memory is not False else dataset, pcfg)
-    policy = make_policy(pcfg, preprocess, state_dim, action_dim, image_size, stats)
-    if device is not None:
-        policy.to(device)
-    signature = {
-        "policy": OmegaConf.to_container(cfg.policy, resolve=True),
-        "preprocess": OmegaConf.to_container(cfg.preprocess, resolve=True),
-        "state_dim": state_dim, "action_dim": action_dim, "image_size": list(image_size),
-    }
-    return {"dataset": dataset, "meta": meta, "preprocess": preprocess, "policy_config": pcfg, "policy": policy,
-            "signature": signature, "cfg": cfg}
-
-
-def rebuild_policy(signature: Mapping[str, Any]) -> nn.Module:
-    """The policy a checkpoint's ``signature`` describes (weights still to be loaded)."""
-    preprocess = instantiate(OmegaConf.create(signature["preprocess"]))
-    pcfg = instantiate(OmegaConf.create(signature["policy"]))
-    return make_policy(pcfg, preprocess, signature["state_dim"], signature["action_dim"], tuple(signature["image_size"]))
-
-
-# --------------------------------------------------------------------------------- checkpoints
-def rng_state() -> dict[str, Any]:
-    st = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
-    if torch.cuda.is_available():
-        st["cuda"] = torch.cuda.get_rng_state_all()
-    return st
-
-
-def set_rng_state(st: Mapping[str, Any]) -> None:
-    torch.set_rng_state(st["torch"])
-    np.random.set_state(st["numpy"])
-    random.setstate(st["python"])
-    if "cuda" in st and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(st["cuda"])
-
-
-def atomic_torch_save(obj: Any, path: str | Path) -> None:
-    """``torch.save`` to a temporary sibling, fsync, then ``os.replace`` (never a torn file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
-    if isinstance(a, Mapping) and isinstance(b, Mapping):
-        out = []
-        for k in sorted(set(a) | set(b)):
-            key = f"{prefix}.{k}" if prefix else str(k)
-            if k not in a or k not in b:
-                out.append(f"{key}: {a.get(k, '<missing>')!r} vs {b.get(k, '<missing>')!r}")
-            else:
-                out += _diff(a[k], b[k], key)
-        return out
-    return [] if a == b else [f"{prefix}: {a!r} vs {b!r}"]
-
-
-def check_signature(stored: Mapping[str, Any], current: Mapping[str, Any], path: str | Path) -> None:
-    """ValueError listing what differs between a checkpoint's config and the current one."""
-    diffs = _diff(stored, current)
-    if diffs:
-        shown = "; ".join(diffs[:6]) + (f"; ... ({len(diffs) - 6} more)" if len(diffs) > 6 else "")
-        raise ValueError(f"checkpoint {path} was trained with another config (checkpoint vs now): {shown}. "
-                         "Use the same policy/preprocess/dataset overrides, or a new output_dir.")
-
-
-def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Read and sanity-check a checkpoint file (ValueError with the reason if it is not one of ours)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"checkpoint must be an existing file; got {str(path)!r}")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=False)
-    except Exception as e:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
-        raise ValueError(f"checkpoint {path} could not be read ({type(e).__name__}: {e})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint {path} is not an ARGUS policy checkpoint (expected format {CHECKPOINT_FORMAT!r})")
-    return ckpt
-
-
-def load_weights(policy: nn.Module, state: Mapping[str, Any], path: str | Path) -> None:
-    try:
-        policy.load_state_dict(state)
-    except RuntimeError as e:
-        first = str(e).splitlines()[0:3]
-        raise ValueError(f"checkpoint {path} does not fit this policy (another config?): {' '.join(first)}") from None
-
-
-# ---------------------------------------------------------------------------------- training
 COST_PROBE_STEPS = 5
 """Steps timed before the run's cost is estimated (see :func:`warn_cost`)."""
 
@@ -403,6 +123,17 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
     ckpt_dir = out_dir / "checkpoints"
     last = ckpt_dir / "last.pt"
     seed_everything(int(cfg.seed))
+    if not cfg.get("value_checks", True):  # inputs come from a checked dataset: no host sync per call
+        from argus.checks import set_value_checks
+
+        set_value_checks(False)
+    if cfg.get("cache") and cfg.cache.get("enabled"):
+        from policies.cache import ensure_cache
+
+        if dist.main:  # one process writes the cache; the others wait for it
+            ensure_cache(cfg)
+        dist.barrier()
+        cfg = ensure_cache(cfg, build=False)
     built = build(cfg, device)
     policy, dataset, signature = built["policy"], built["dataset"], built["signature"]
     bs = int(cfg.batch_size)
@@ -457,8 +188,8 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
         from torch.nn.parallel import DistributedDataParallel
 
         unused = cfg.get("ddp", {}).get("find_unused_parameters", "auto")
-        if unused == "auto":  # DDA's rotation head gets no gradient on data without yaw (dataset.yaw_dim null)
-            unused = str(cfg.policy.get("_target_", "")).endswith("DDAConfig")
+        if unused == "auto":  # e.g. DDA's rotation head gets no gradient on data without yaw (dataset.yaw_dim null)
+            unused = bool(getattr(built["policy_config"], "ddp_find_unused_parameters", False))
         model: nn.Module = DistributedDataParallel(
             policy, device_ids=[device.index] if device.type == "cuda" else None, find_unused_parameters=bool(unused))
     else:
@@ -491,7 +222,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
         if dist.main:
             ck = {
                 "format": CHECKPOINT_FORMAT, "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
-                "model": policy.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                "model": policy_state_dict(policy), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
                 "ema": ema.state_dict() if ema is not None else None, "rng": rng_state(), "signature": signature,
                 "config": OmegaConf.to_container(cfg, resolve=True), "run_id": getattr(logger, "run_id", None),
                 "train_seconds": train_seconds + time.perf_counter() - t0,  # wall time in the loop, over resumes

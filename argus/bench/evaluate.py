@@ -26,7 +26,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -182,6 +182,20 @@ class EvalResult:
     def to_markdown(self) -> str:
         return markdown_table([self])
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EvalResult:
+        """Inverse of :meth:`to_dict` (derived fields are recomputed, not read)."""
+        keys = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in keys})
+
+    @classmethod
+    def load(cls, path: str | Path) -> EvalResult:
+        """An ``EvalResult`` from a ``results.json`` (e.g. one committed under ``results/``)."""
+        try:
+            return cls.from_dict(json.loads(Path(path).read_text()))
+        except (OSError, ValueError, TypeError) as e:
+            raise ValueError(f"path must be a results.json written by evaluate_policy; got {str(path)!r} ({e})") from None
+
 
 def markdown_table(results: Sequence[EvalResult]) -> str:
     """The paper's table: one row per method, successes per region (x/K) and mean +- s.e. (%)."""
@@ -240,6 +254,7 @@ def evaluate_policy(
     env: TabletopEnv | Sequence[TabletopEnv] | None = None,
     num_envs: int | None = None,
     progress: bool = True,
+    meta: dict[str, Any] | None = None,
 ) -> EvalResult:
     """Run ``policy`` over ``regions`` x ``episodes_per_region`` object configurations, batched.
 
@@ -256,7 +271,8 @@ def evaluate_policy(
     videos then show the input views and the canonical view side by side. With ``out_dir``, writes
     ``results.json``, ``results.md`` and ``videos/<task>_<region>_<k>.mp4`` (the first
     ``videos_per_region`` episodes per region). ``env``: one environment, or a list (then
-    ``num_envs`` is its length), e.g. to give a privileged policy access.
+    ``num_envs`` is its length), e.g. to give a privileged policy access. ``meta`` is stored with
+    the timing in ``results.json`` (checkpoint, step, training time, machine).
     """
     from tqdm import tqdm
 
@@ -343,6 +359,7 @@ def evaluate_policy(
     timing["seconds"] = time.perf_counter() - t_start
     timing["num_envs"] = n_envs
     timing["env_steps_per_s"] = timing["env_steps"] / max(timing["seconds"], 1e-9)
+    timing.update(meta or {})  # what produced the result (checkpoint, step, training time, machine)
     result = EvalResult(task, method, episodes_per_region, successes, episodes, videos, timing)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

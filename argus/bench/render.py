@@ -145,7 +145,3 @@ class RGBDRenderer:
         except Exception:  # noqa: BLE001
             pass
 
-
-def gl_backend() -> str:
-    """The OpenGL backend MuJoCo renders with (``MUJOCO_GL``)."""
-    return os.environ.get("MUJOCO_GL", "")

@@ -28,6 +28,12 @@ FINGER_HALF = (0.010, 0.006, 0.026)
 PALM_Z = FINGER_HALF[2] + 0.014
 """Height of the palm centre above the tool-centre point (TCP = centre of the finger pads)."""
 
+TASK_GEOMETRY: dict[str, dict[str, float]] = {
+    "pick_place": {"cube_half": 0.02, "bowl_radius": 0.065, "bowl_height": 0.05, "bowl_wall": 0.008},
+    "stack": {"top_half": 0.02, "bottom_half": 0.025},
+}
+"""Object sizes of each task's scene (m); the tasks' success checks and experts read the same numbers."""
+
 CAMERA_NAMES = ("cam0", "cam1")
 
 _COLORS = {
@@ -110,8 +116,6 @@ def _bowl(radius: float, height: float, wall: float, n_seg: int = 16) -> str:
 
 def build_xml(task: str, image_size: tuple[int, int] = (128, 128), fovy: float = 45.0, shadows: bool = False) -> str:
     """MJCF string of the scene for ``task`` (``"pick_place"`` or ``"stack"``)."""
-    from argus.bench.tasks import TASK_GEOMETRY  # local: tasks imports this module
-
     geo = TASK_GEOMETRY[task]
     if task == "pick_place":
         objects = _cube("cube", geo["cube_half"], "red") + _bowl(

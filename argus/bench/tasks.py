@@ -18,12 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from argus.bench.scene import FINGER_HALF
+from argus.bench.scene import FINGER_HALF, TASK_GEOMETRY
 
-TASK_GEOMETRY: dict[str, dict[str, float]] = {
-    "pick_place": {"cube_half": 0.02, "bowl_radius": 0.065, "bowl_height": 0.05, "bowl_wall": 0.008},
-    "stack": {"top_half": 0.02, "bottom_half": 0.025},
-}
 
 TASK_INSTRUCTIONS = {
     "pick_place": "pick up the red cube and place it in the bowl",

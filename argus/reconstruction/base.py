@@ -8,6 +8,7 @@ scale is unknown; :mod:`argus.align` brings the output into the metric robot bas
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -64,6 +65,16 @@ class Reconstruction(nn.Module):
 
     #: whether the backend needs ``depth`` in forward
     needs_depth: bool = False
+
+    def identity(self) -> dict[str, Any]:
+        """What determines this backend's weights: rebuilt from its config, a checkpoint of a policy
+        around it need not store them (``reloadable``) but records this to refuse another backend."""
+        return {"class": f"{type(self).__module__}.{type(self).__qualname__}", "weights": None}
+
+    @property
+    def reloadable(self) -> bool:
+        """True when the config alone rebuilds the same weights (no parameters, or a named weights file)."""
+        return not any(True for _ in self.parameters())
 
     def train(self, mode: bool = True) -> Reconstruction:
         # Frozen by design: stays in eval mode whatever the parent module does.

@@ -12,7 +12,9 @@ import math
 import torch
 from torch import Tensor
 
-from argus.geometry import invert_rigid, pose_from_axis_angle, transform_points, unproject_depth
+from argus.geometry import (
+    grid_subsample, invert_rigid, pose_from_axis_angle, subsample_intrinsics, transform_points, unproject_depth,
+)
 from argus.reconstruction.base import Reconstruction, ReconstructionOutput
 
 __all__ = ["DepthReconstruction"]
@@ -74,13 +76,9 @@ class DepthReconstruction(Reconstruction):
         if depth is None:
             raise ValueError("depth must be given to DepthReconstruction ([B, V, H, W] metres); got None")
         st = self.stride
-        if st > 1:
-            # Sample pixel centres st*i + (st-1)/2; the subsampled K maps them to the new grid.
-            o = (st - 1) // 2
-            depth, images = depth[..., o::st, o::st], images[..., o::st, o::st]
-            c = 0.5 - (o + 0.5) / st  # old centre st*j + o + 0.5 -> new centre j + 0.5
-            S = torch.tensor([[1 / st, 0, c], [0, 1 / st, c], [0, 0, 1]], dtype=intrinsics.dtype, device=intrinsics.device)
-            intrinsics = S @ intrinsics
+        if st > 1:  # pixel centres st*j + (st-1)//2; the subsampled K maps them to the new grid exactly
+            depth, images = grid_subsample(depth, st), grid_subsample(images, st)
+            intrinsics = subsample_intrinsics(intrinsics, st)
         B, V, h, w = depth.shape
         valid = torch.isfinite(depth) & (depth > 0)
         d = torch.where(valid, depth, torch.zeros_like(depth))

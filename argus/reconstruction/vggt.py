@@ -30,6 +30,7 @@ from argus.models.vggt import (
     extrinsics_to_T_model_cam,
     pose_encoding_to_extri_intri,
     preprocess_images,
+    resolve_weights,
     unproject_depth_map_to_point_map,
     vggt_to_argus_intrinsics,
 )
@@ -40,6 +41,21 @@ __all__ = ["VGGTReconstruction"]
 logger = logging.getLogger(__name__)
 
 PointsFrom = Literal["depth", "point_head"]
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a weights file; a Hugging Face cache blob is named by it already (read, not recomputed)."""
+    import hashlib
+    import re
+
+    real = Path(path).resolve()
+    if real.parent.name == "blobs" and re.fullmatch(r"[0-9a-f]{64}", real.name):
+        return real.name
+    h = hashlib.sha256()
+    with open(real, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 23), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def _as_config(config: VGGTConfig | dict | str | os.PathLike | None) -> VGGTConfig:
@@ -119,6 +135,9 @@ class VGGTReconstruction(Reconstruction):
             self.model = VGGT.from_pretrained(
                 weights, _as_config(config), heads=self.heads, cache_dir=cache_dir, local_files_only=local_files_only
             )
+        self._weights = None if model is not None or weights is None else os.fspath(weights)
+        self._weights_file = None if self._weights is None else resolve_weights(weights, cache_dir, local_files_only=True)
+        self._weights_sha256: str | None = None
         self.patch_size = self.model.config.patch_size
         if int(image_width) <= 0 or int(image_width) % self.patch_size:
             raise ValueError(
@@ -128,6 +147,17 @@ class VGGTReconstruction(Reconstruction):
         self.model.requires_grad_(False).eval()
         if compile:
             self.model.aggregator.compile()
+
+    def identity(self) -> dict[str, Any]:
+        """Class, weights (path or hub id) and the weights file's SHA-256 (for hub files: the blob name
+        the cache stores it under, no hashing)."""
+        if self._weights_file is not None and self._weights_sha256 is None:
+            self._weights_sha256 = file_sha256(self._weights_file)
+        return {**super().identity(), "weights": self._weights, "sha256": self._weights_sha256}
+
+    @property
+    def reloadable(self) -> bool:
+        return self._weights is not None
 
     def reconstruct(
         self, images: Tensor, intrinsics: Tensor, extrinsics: Tensor, depth: Tensor | None

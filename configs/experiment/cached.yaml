@@ -1,5 +1,5 @@
 # @package _global_
-# DP on the precomputed canonical view (python -m argus.cache ...): as fast as plain DP.
+# DP on the precomputed canonical view (python -m policies.cache ...): as fast as plain DP.
 defaults:
   - override /dataset: bench
   - override /preprocess: argus

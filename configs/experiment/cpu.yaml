@@ -19,6 +19,9 @@ dataset:
     episodes: 200
     image_size: 64
     seed: 0
+  canonical:                    # 72 px with an 8% margin: the 0.9 random crop (64 px) keeps the placement area
+    image_size: [72, 72]
+    margin: 0.08
 steps: 3500
 batch_size: 64
 num_workers: 0
@@ -39,7 +42,7 @@ policy:
   spatial_softmax_num_keypoints: 32
   down_dims: [64, 128, 256]
   diffusion_step_embed_dim: 64
-  crop_ratio: null              # the preprocessing decides: 0.9 for raw cameras, 1 (none) for the canonical view
+  crop_ratio: null              # the preprocessing decides: 0.8 for raw cameras, 0.9 for the canonical view
   prediction_type: sample
   num_inference_steps: 10
 env:

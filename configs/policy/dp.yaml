@@ -21,6 +21,6 @@ prediction_type: epsilon
 clip_sample: true
 inference_scheduler: DDIM
 num_inference_steps: 10
-action_mode: absolute           # kyc.yaml switches this to relative
+action_mode: null               # absolute | relative; null: the preprocessing's default (relative for kyc)
 relative_action_dims: [0, 1, 2]
 relative_state_dims: null

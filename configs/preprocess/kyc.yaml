@@ -1,8 +1,5 @@
-# @package _global_
 # KYC (Jiang et al. 2025): Plücker ray maps (robot base frame) concatenated to each raw image (9 channels),
-# crops applied jointly, trained on relative actions.
-preprocess:
-  _target_: policies.preprocess.KYCPreprocess
-  cameras: ${dataset.cameras}
-policy:
-  action_mode: relative
+# crops applied jointly. KYC trains on relative actions: KYCPreprocess.default_action_mode = relative, taken by
+# heads whose policy.action_mode is null (the default); set policy.action_mode explicitly to override.
+_target_: policies.preprocess.KYCPreprocess
+cameras: ${dataset.cameras}

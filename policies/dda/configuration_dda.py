@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import ClassVar
 
 
 @dataclass
@@ -51,6 +52,10 @@ class DDAConfig:
     loss_weight_rotation: float = 10.0
     loss_weight_gripper: float = 1.0
     name: str = field(default="dda")
+    #: preprocessings the head takes: sensor depth (none) or ARGUS's aligned cloud (argus)
+    accepts_preprocess: ClassVar[tuple[str, ...] | None] = ("none", "argus")
+    #: the rotation head gets no gradient on data without yaw, so DDP must look for unused parameters
+    ddp_find_unused_parameters: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         self.position_dims = tuple(int(x) for x in self.position_dims)

@@ -25,9 +25,10 @@ from diffusers.schedulers.scheduling_ddpm import DDPMScheduler
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionSinusoidalPosEmb
 from torch import Tensor, nn
 
+from argus.geometry import grid_subsample
 from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, gather_views, obs_to_batch, require_keys
 from policies.dda.configuration_dda import DDAConfig
-from policies.preprocess import ArgusPreprocess, NonePreprocess, Preprocess
+from policies.preprocess import ArgusPreprocess, Preprocess
 
 
 # ------------------------------------------------------------------------------------ geometry
@@ -52,15 +53,12 @@ def farthest_point_sample(points: Tensor, mask: Tensor, m: int) -> Tensor:
 
 
 def lift_depth(depth: Tensor, K: Tensor, T_world_cam: Tensor, stride: int) -> tuple[Tensor, Tensor]:
-    """World points ``[B, V*h*w, 3]`` and validity ``[B, V*h*w]`` from ``depth [B, V, H, W]`` on a strided grid."""
-    from argus.geometry import pixel_grid, transform_points
+    """World points ``[B, V*h*w, 3]`` and validity ``[B, V*h*w]`` from ``depth [B, V, H, W]`` on the
+    :func:`argus.geometry.grid_subsample` grid (the one ``DepthReconstruction(stride=...)`` uses)."""
+    from argus.geometry import grid_subsample, subsample_intrinsics, transform_points, unproject_depth
 
-    B, V, H, W = depth.shape
-    d = depth[..., stride // 2::stride, stride // 2::stride]
-    uv = pixel_grid(H, W, depth.device, depth.dtype)[stride // 2::stride, stride // 2::stride]  # [h, w, 2]
-    uv1 = F.pad(uv, (0, 1), value=1.0)
-    rays = uv1 @ torch.linalg.inv(K)[..., None, :, :].transpose(-1, -2)  # [B, V, h, w, 3]
-    pts = transform_points(T_world_cam, (rays * d[..., None]).flatten(2, 3))  # [B, V, h*w, 3]
+    d = grid_subsample(depth, stride)
+    pts = transform_points(T_world_cam, unproject_depth(d, subsample_intrinsics(K, stride)).flatten(2, 3))  # [B, V, h*w, 3]
     valid = torch.isfinite(d) & (d > 0)
     return pts.flatten(1, 2), valid.flatten(1, 3)
 
@@ -197,7 +195,7 @@ class DiffuserActorHead(nn.Module):
     def __init__(self, config: DDAConfig, preprocess: Preprocess, state_dim: int, action_dim: int,
                  image_size: tuple[int, int], stats: Mapping[str, Mapping[str, object]] | None = None) -> None:
         super().__init__()
-        if not isinstance(preprocess, (ArgusPreprocess, NonePreprocess)) or type(preprocess).__name__ == "VistaDepthPreprocess":
+        if preprocess.name not in config.accepts_preprocess:
             raise ValueError(f"policy=dda needs preprocess=none (sensor depth) or preprocess=argus (aligned cloud); got preprocess={preprocess.name}")
         self.config, self.preprocess = config, preprocess
         self.state_dim, self.action_dim, self.image_size = int(state_dim), int(action_dim), tuple(image_size)
@@ -262,8 +260,11 @@ class DiffuserActorHead(nn.Module):
         if self.from_argus:
             cloud = self.preprocess.aligned_cloud(img, K, T, depth)
             pts, valid = cloud.points, cloud.mask
-            if self.config.depth_stride > 1:  # same budget as the depth path: keep every stride^2-th point
-                pts, valid = pts[:, :: self.config.depth_stride ** 2], valid[:, :: self.config.depth_stride ** 2]
+            st = self.config.depth_stride
+            if st > 1:  # same budget and the same pixel grid as the depth path
+                grid = (pts.shape[0], *cloud.grid)
+                pts = grid_subsample(pts.view(*grid, 3), st, channels_last=True).flatten(1, 3)
+                valid = grid_subsample(valid.view(grid), st).flatten(1, 3)
         else:
             pts, valid = lift_depth(depth, K, T, self.config.depth_stride)
         if self.workspace is not None:

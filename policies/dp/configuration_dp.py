@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import ClassVar
 
 
 @dataclass
@@ -27,7 +28,8 @@ class DPConfig:
         num_train_timesteps, beta_schedule, prediction_type, clip_sample: DDPM training schedule.
         inference_scheduler: ``"DDIM"`` or ``"DDPM"`` at inference; ``num_inference_steps`` its steps.
         action_mode: ``"absolute"`` or ``"relative"`` (actions minus the current state on
-            ``relative_action_dims``; KYC trains on relative actions). ``select_action`` always
+            ``relative_action_dims``); None = the preprocessing's ``default_action_mode`` (relative
+            for KYC, absolute otherwise), resolved when the head is built. ``select_action`` always
             returns absolute actions in the world frame.
         relative_action_dims: action dims made relative; ``relative_state_dims`` the state dims
             they are relative to (default: the same indices; end-effector xyz first).
@@ -58,11 +60,14 @@ class DPConfig:
     inference_scheduler: str = "DDIM"
     num_inference_steps: int = 10
     do_mask_loss_for_padding: bool = False
-    action_mode: str = "absolute"
+    action_mode: str | None = None
     relative_action_dims: tuple[int, ...] = (0, 1, 2)
     relative_state_dims: tuple[int, ...] | None = None
     use_state: bool = True
     name: str = field(default="dp")
+    #: any preprocessing: views of whatever shape it declares
+    accepts_preprocess: ClassVar[tuple[str, ...] | None] = None
+    ddp_find_unused_parameters: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         for k in ("crop_shape", "resize_shape", "relative_state_dims"):
@@ -85,7 +90,7 @@ class DPConfig:
         f = 2 ** len(self.down_dims)
         if self.horizon % f:
             raise ValueError(f"horizon must be a multiple of 2**len(down_dims) = {f}; got horizon={self.horizon}")
-        if self.action_mode not in ("absolute", "relative"):
+        if self.action_mode not in (None, "absolute", "relative"):
             raise ValueError(f"action_mode must be 'absolute' or 'relative'; got {self.action_mode!r}")
         if self.inference_scheduler not in ("DDIM", "DDPM"):
             raise ValueError(f"inference_scheduler must be 'DDIM' or 'DDPM'; got {self.inference_scheduler!r}")
@@ -94,6 +99,16 @@ class DPConfig:
                 f"relative_state_dims must have as many entries as relative_action_dims ({len(self.relative_action_dims)}); "
                 f"got {self.relative_state_dims}"
             )
+
+    def resolved(self, preprocess) -> DPConfig:
+        """This config with the fields left to the preprocessing (``None``) filled from it."""
+        from dataclasses import replace
+
+        return replace(
+            self,
+            action_mode=self.action_mode or preprocess.default_action_mode,
+            crop_ratio=preprocess.default_crop_ratio if self.crop_ratio is None else self.crop_ratio,
+        )
 
     @property
     def observation_delta_indices(self) -> list[int]:

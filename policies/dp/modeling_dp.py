@@ -93,6 +93,7 @@ class DiffusionPolicyHead(nn.Module):
     def __init__(self, config: DPConfig, preprocess: Preprocess, state_dim: int, action_dim: int,
                  image_size: tuple[int, int], stats: Mapping[str, Mapping[str, object]] | None = None) -> None:
         super().__init__()
+        config = config.resolved(preprocess)  # action mode / crop left open: the preprocessing's defaults
         self.config = config
         self.preprocess = preprocess
         self.state_dim, self.action_dim = int(state_dim), int(action_dim)
@@ -103,7 +104,7 @@ class DiffusionPolicyHead(nn.Module):
         c, h, w = next(iter(shapes))
         self.view_names = list(specs)
         crop = config.crop_shape
-        ratio = preprocess.default_crop_ratio if config.crop_ratio is None else config.crop_ratio
+        ratio = config.crop_ratio
         if crop is None and ratio < 1.0:
             base = config.resize_shape or (h, w)
             crop = (int(base[0] * ratio), int(base[1] * ratio))

@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from argus.checks import check_shape
+from argus.checks import check_shape, value_checks_enabled
 
 __all__ = ["PreprocessResult", "preprocess_images", "preprocessed_size", "check_unit_range"]
 
@@ -46,7 +46,7 @@ def check_unit_range(images: Tensor, name: str = "images", tol: float = 1e-6) ->
     """Raise ``ValueError`` unless ``images`` is a floating tensor with all values in [0, 1]."""
     if not images.is_floating_point():
         raise ValueError(f"{name} must be a floating tensor in [0, 1]; got dtype {images.dtype}")
-    if images.numel() == 0:
+    if images.numel() == 0 or not value_checks_enabled():
         return
     lo, hi = float(images.min()), float(images.max())
     if not (lo >= -tol and hi <= 1 + tol):  # also catches NaN

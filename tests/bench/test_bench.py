@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import logging
 
 import gymnasium as gym
@@ -390,7 +391,9 @@ def test_evaluation_helper(tmp_path):
     assert seen["task"] == ["pick up the red cube and place it in the bowl"]
     assert json.loads((tmp_path / "results.json").read_text())["successes"] == {"a": 2, "e": 2}
     assert "| (a) | (e) |" in (tmp_path / "results.md").read_text()
-    assert len(res.videos) == 2 and all((tmp_path / "videos").glob("*"))
+    assert sorted(p.name for p in (tmp_path / "videos").iterdir()) == ["pick_place_a_0.mp4", "pick_place_e_0.mp4"]
+    assert sorted(Path(v).name for v in res.videos) == ["pick_place_a_0.mp4", "pick_place_e_0.mp4"]
+    assert all(Path(v).stat().st_size > 1000 for v in res.videos)
     # same object configuration k in every region, different cameras
     ep = {(e["region"], e["k"]): e for e in res.episodes}
     assert (
@@ -482,3 +485,17 @@ def test_expert_through_the_batched_evaluation_loop(tmp_path):
     assert res.timing["num_envs"] == 4 and res.timing["env_steps"] == sum(e["steps"] for e in res.episodes)
     saved = json.loads((tmp_path / "results.json").read_text())
     assert {"region", "k", "success", "steps"} <= set(saved["episodes"][0]) and saved["timing"]["env_steps_per_s"] > 0
+
+
+def test_report_tables_come_from_results_files(tmp_path):
+    from argus.bench.evaluate import EvalResult
+    from argus.bench.report import main, report
+
+    r = EvalResult("pick_place", "dp_argus", 10, {"a": 9, "c": 7}, timing={"step": 3500, "train_seconds": 1800.0})
+    p = tmp_path / "r.json"
+    p.write_text(r.to_json())
+    back = EvalResult.load(p)
+    assert back.successes == r.successes and back.mean() == r.mean() == 80.0
+    out = report([str(p)])
+    assert "| dp_argus (pick_place) | 9/10 | 7/10 | 80.0 ± 10.0 |" in out and "step 3500, trained 30.0 min" in out
+    assert main([str(tmp_path / "missing.json")]) == 2

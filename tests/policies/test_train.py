@@ -13,7 +13,8 @@ import pytest
 import torch
 from conftest import REPO, compose_train
 
-from policies.training import TrainingInterrupted, atomic_torch_save, load_checkpoint, train
+from policies.checkpoint import atomic_torch_save, load_checkpoint
+from policies.training import TrainingInterrupted, train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -156,3 +157,87 @@ def test_batched_and_one_at_a_time_evaluation_agree(bench_dataset_root, tmp_path
         np.testing.assert_allclose(a["final_state"], b["final_state"], atol=1e-5)
     # a stochastic head's episodes differ from seed to seed: the test would catch rows sharing noise
     assert len({tuple(np.round(e["final_state"], 4)) for e in one.episodes}) == len(one.episodes)
+
+
+def test_offline_action_error(bench_dataset_root, tmp_path):
+    """policies.offline: a head's chunk error on dataset frames, beside the hold-still floor computed here."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from policies.evaluation import load_policy
+    from policies.offline import main, offline_error
+
+    out = train(compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=none",
+                               "steps=2", "progress=false", f"output_dir={tmp_path}"]))
+    policy, _ = load_policy(out["checkpoint"])
+    res = offline_error(policy, bench_dataset_root, frames=10**6)
+    ds = LeRobotDataset("x", root=bench_dataset_root)
+    cols = ds.hf_dataset.with_format("numpy")[:]
+    state, act, ep = np.stack(cols["observation.state"]), np.stack(cols["action"]), np.asarray(cols["episode_index"])
+    c = policy.config
+    hold = []
+    for i in range(len(ep)):  # every frame: the executed steps that stay inside the episode
+        for j in range(i, i + c.n_action_steps):  # the executed steps start at the current frame
+            if j < len(ep) and ep[j] == ep[i]:
+                hold.append(np.linalg.norm(act[j, :3] - state[i, :3]) * 100)
+    assert res["frames"] == len(ep) and res["steps"] == len(hold)
+    assert res["hold_cm"]["mean"] == pytest.approx(np.mean(hold), rel=1e-4)
+    assert np.isfinite(res["pos_cm"]["mean"]) and 0.0 <= res["grip_wrong"] <= 1.0 and "yaw_deg" in res
+    assert main([f"checkpoint={tmp_path / 'nope.pt'}", f"root={bench_dataset_root}"]) == 2
+    assert main([f"checkpoint={out['checkpoint']}"]) == 2  # root is required
+    assert main([f"checkpoint={out['checkpoint']}", f"root={tmp_path}"]) == 2  # not a dataset
+
+
+def test_run_cost_warning_points_cpu_users_to_the_recipe():
+    from policies.training import warn_cost
+
+    msg = warn_cost(torch.device("cpu"), 100_000, 19.0)
+    assert "527.8 h" in msg and "experiment=cpu" in msg
+    assert "experiment=cpu" not in warn_cost(torch.device("cpu"), 3_000, 0.5)
+    assert "experiment=cpu" not in warn_cost(torch.device("cuda"), 100_000, 0.2)
+
+
+def test_cpu_recipe_generates_its_dataset(tmp_path):
+    """experiment=cpu with a missing dataset.root writes the benchmark dataset first, then trains."""
+    root = tmp_path / "data" / "pp"
+    cfg = compose_train(["experiment=cpu", "preprocess=argus", f"dataset.root={root}", "dataset.generate.episodes=1",
+                         "dataset.generate.image_size=32", "dataset.canonical.image_size=[32,32]", "steps=2",
+                         "progress=false", f"output_dir={tmp_path / 'run'}"])
+    out = train(cfg)
+    assert (root / "meta" / "info.json").is_file() and len(out["losses"]) == 2
+    assert json.loads((root / "meta" / "argus_bench.json").read_text())["config"]["image_size"] == 32
+
+
+def test_checkpoints_leave_out_the_frozen_reconstruction(bench_dataset_root, tmp_path):
+    """DP + ARGUS with reconstruction=vggt (the tiny reference weights): the checkpoint holds no VGGT weights
+    (within 5% of the same run with sensor depth), records their identity, evaluates, and refuses other weights."""
+    import shutil
+
+    from policies.evaluation import load_policy
+
+    tiny = REPO / "tests" / "data" / "vggt" / "tiny"
+    weights = tmp_path / "vggt.safetensors"
+    shutil.copy(tiny / "weights.safetensors", weights)
+    common = ["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+              "dataset.canonical.image_size=[32,32]", "steps=1", "progress=false", "ema.enabled=false"]
+    vggt = ["reconstruction=vggt", f"reconstruction.weights={weights}", f"reconstruction.config={tiny / 'config.json'}",
+            "reconstruction.image_width=56"]
+    a = train(compose_train(common + vggt + [f"output_dir={tmp_path / 'vggt'}"]))
+    b = train(compose_train(common + [f"output_dir={tmp_path / 'depth'}"]))
+    size_v, size_d = Path(a["checkpoint"]).stat().st_size, Path(b["checkpoint"]).stat().st_size
+    assert size_v <= 1.05 * size_d, (size_v, size_d)
+    ck = load_checkpoint(a["checkpoint"])
+    assert not any(".reconstruction." in k for k in ck["model"])
+    rec = ck["signature"]["reconstruction"]
+    assert rec["weights"] == str(weights) and len(rec["sha256"]) == 64
+    policy, _ = load_policy(a["checkpoint"])  # rebuilt from the config, weights from the file
+    torch.testing.assert_close(policy.preprocess.layer.reconstruction.model.state_dict()["camera_head.trunk.0.norm1.weight"],
+                               a["policy"].preprocess.layer.reconstruction.model.state_dict()["camera_head.trunk.0.norm1.weight"])
+    from argus.bench.evaluate import evaluate_policy
+
+    res = evaluate_policy(policy, "pick_place", regions=("a",), episodes_per_region=1, image_size=32, max_steps=2, progress=False)
+    assert res.timing["env_steps"] == 2
+    with open(weights, "r+b") as f:  # other weights under the same name: refused, naming both hashes
+        f.seek(-4, 2)
+        f.write(b"\x00\x01\x02\x03")
+    with pytest.raises(ValueError, match=rf"trained with the reconstruction .*{rec['sha256'][:12]}"):
+        load_policy(a["checkpoint"])

@@ -210,3 +210,21 @@ def test_bad_constructor_arguments(views):
         argus.ARGUS(DepthReconstruction(), views["cam"], workspace=[[1, 1, 1], [0, 0, 0]])
     with pytest.raises(ValueError, match="scale"):
         DepthReconstruction(scale=0.0)
+
+
+def test_value_checks_switch_off_and_back():
+    """Value checks (range, finiteness, rigidity) can be switched off for training loops; shape checks stay."""
+    from argus.checks import value_checks, value_checks_enabled
+    from argus.layer import validate_views
+
+    imgs, K, T = torch.rand(1, 2, 3, 8, 8) * 2, torch.eye(3).expand(1, 2, 3, 3), torch.eye(4).expand(1, 2, 4, 4)
+    with pytest.raises(ValueError, match=r"images must be in \[0, 1\]"):
+        validate_views(imgs, K, T)
+    with value_checks(False):
+        assert not value_checks_enabled()
+        validate_views(imgs, K, T * 2)  # neither the range nor the rigidity is read back
+        with pytest.raises(ValueError, match=r"intrinsics must be \[B, V, 3, 3\]"):
+            validate_views(imgs, K[:, :1], T)
+    assert value_checks_enabled()
+    with pytest.raises(ValueError, match=r"extrinsics must be rigid|extrinsics must have last row"):
+        validate_views(imgs.clamp(0, 1), K, T * 2)

@@ -7,7 +7,8 @@ import pytest
 import torch
 from conftest import compose_train
 
-from policies.training import build, train
+from policies.build import build
+from policies.training import train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

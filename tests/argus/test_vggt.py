@@ -30,13 +30,12 @@ from argus.models.vggt import (
 from argus.reconstruction import DepthReconstruction, ReconstructionOutput
 from argus.reconstruction.vggt import VGGTReconstruction
 
-REF = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "vggt"
+# The official reference (tiny VGGT weights, official outputs, the 1B key list), copied from
+# ../shared/reference/vggt so that the parity tests run on any clone; nothing here skips.
+REF = Path(__file__).resolve().parents[1] / "data" / "vggt"
 TINY = REF / "tiny"
-pytestmark = [
-    pytest.mark.skipif(not (TINY / "weights.safetensors").is_file(), reason=f"reference data missing at {REF}"),
-    # One intra-op thread: on 2 shared cores it is 10-50x faster than two contended ones for this tiny model.
-    pytest.mark.usefixtures("one_thread"),
-]
+# One intra-op thread: on 2 shared cores it is 10-50x faster than two contended ones for this tiny model.
+pytestmark = [pytest.mark.usefixtures("one_thread")]
 
 
 
@@ -135,9 +134,9 @@ def test_1b_on_meta_has_the_official_keys_and_shapes(track):
     want = ref if track else {k: v for k, v in ref.items() if not k.startswith("track_head.")}
     assert len(want) == (1797 if track else 1797 - 394)
     assert got == want
-    assert sum(math.prod(s) for s in got.values()) == (
-        1_256_537_516 if track else sum(math.prod(s) for s in want.values())
-    )
+    # independent of the key list: the parameters (buffers excluded) make the published "1B" model
+    n = sum(p.numel() for p in model.parameters())
+    assert 1.0e9 < n < 1.3e9 and (n > 1.2e9) == track
 
 
 def test_strict_loading_rules(tiny_config, tiny_sd):
@@ -499,7 +498,7 @@ def test_hydra_config_instantiates_the_backend():
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
-    cfg = OmegaConf.load(Path(__file__).resolve().parents[1] / "configs" / "reconstruction" / "vggt.yaml")
+    cfg = OmegaConf.load(Path(__file__).resolve().parents[2] / "configs" / "reconstruction" / "vggt.yaml")
     assert cfg._target_ == "argus.reconstruction.VGGTReconstruction" and cfg.weights == "facebook/VGGT-1B"
     cfg.weights, cfg.config, cfg.image_width = str(TINY / "weights.safetensors"), str(TINY / "config.json"), 56
     rec = instantiate(cfg)

@@ -6,13 +6,13 @@ frame and the preprocessing config. This module writes a copy of a dataset with 
 raw images (``train.py ... cache.enabled=true``, or point ``dataset.root`` at it with
 ``preprocess=none dataset.cameras=[canonical]``).
 
-    python -m argus.cache preprocess=argus dataset=bench [reconstruction=vggt] [shard=i num_shards=n]
-    python -m argus.cache ... merge=true            # after all shards finished
+    python -m policies.cache preprocess=argus dataset=bench [reconstruction=vggt] [shard=i num_shards=n]
+    python -m policies.cache ... merge=true            # after all shards finished
 
 Arguments are ``train.py``'s Hydra overrides plus ``shard``, ``num_shards``, ``merge``, ``batch_size``
 and ``device``. Shards split the episodes (episode e goes to shard e mod n), so a DROID-scale
 dataset is built by many GPUs at once, one process per shard (e.g. a SLURM array job running
-``python -m argus.cache ... shard=$SLURM_ARRAY_TASK_ID num_shards=n``; this entry point is not a
+``python -m policies.cache ... shard=$SLURM_ARRAY_TASK_ID num_shards=n``; this entry point is not a
 Hydra app, so it does not take ``-m``/launcher sweeps itself); ``merge=true`` then aggregates the
 shards into one dataset.
 
@@ -55,8 +55,16 @@ def cache_key(cfg: Any) -> str:
     """Hash of the resolved preprocessing config and the source dataset (12 hex digits)."""
     from omegaconf import OmegaConf
 
+    from hydra.utils import get_class
+
+    from policies.preprocess import ArgusPreprocess
+
     pre = OmegaConf.to_container(cfg.preprocess, resolve=True)
-    if not str(pre.get("_target_", "")).endswith("ArgusPreprocess"):
+    try:
+        cls = get_class(str(pre.get("_target_", "")))
+    except Exception:  # noqa: BLE001 - any unresolvable target is "not ARGUS"
+        cls = None
+    if not (isinstance(cls, type) and issubclass(cls, ArgusPreprocess)):
         raise ValueError(f"the canonical-view cache needs preprocess=argus; got preprocess._target_={pre.get('_target_')!r}")
     blob = json.dumps({"preprocess": pre, "source": _source_identity(Path(str(cfg.dataset.root)))}, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:12]
@@ -96,7 +104,8 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     from policies.common import depth_key, image_key
     from policies.factory import batch_to_device
     from policies.preprocess import ArgusPreprocess
-    from policies.training import open_dataset_meta, resolve_device
+    from policies.build import open_dataset_meta
+    from policies.distributed import resolve_device
 
     if not (0 <= shard < num_shards):
         raise ValueError(f"shard must be in [0, num_shards={num_shards}); got {shard}")
@@ -118,7 +127,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     for v in feats.values():
         v["shape"] = tuple(v["shape"])
     feats[image_key(CANONICAL)] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"],
-                                   "info": {"convention": "ARGUS canonical view (argus.cache); config in meta/argus_cache.json"}}
+                                   "info": {"convention": "ARGUS canonical view (policies.cache); config in meta/argus_cache.json"}}
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
@@ -222,13 +231,16 @@ def _rewrite_merge(shards: Sequence[Path], out: Path, repo_id: str) -> None:
     dst.finalize()
 
 
-def ensure_cache(cfg: Any):
-    """For ``cache.enabled=true``: build the cache if needed (one process) and return a config that
-    trains on it (``preprocess=none`` on the ``canonical`` camera of the cached dataset)."""
+def ensure_cache(cfg: Any, build: bool = True):
+    """For ``cache.enabled=true``: build the cache if needed (``build``; one process: under torchrun
+    rank 0 builds, the others wait and call with ``build=False``) and return a config that trains on
+    it (``preprocess=none`` on the ``canonical`` camera of the cached dataset)."""
     from omegaconf import OmegaConf, open_dict
 
     paths = cache_paths(cfg)
     if not _complete(paths["dataset"]):
+        if not build:
+            raise ValueError(f"the canonical-view cache {paths['dataset']} is missing or incomplete (rank 0 builds it)")
         log.info("building the canonical-view cache %s", paths["dataset"])
         build_shard(cfg, 0, 1, device=str(cfg.get("device", "auto")))
         merge_shards(cfg, 1)
@@ -244,8 +256,16 @@ def ensure_cache(cfg: Any):
     return new
 
 
+def config_dir() -> Path:
+    """The Hydra config directory: ``$ARGUS_CONFIG_DIR``, else ``configs/`` of this checkout, else of the cwd."""
+    for c in (os.environ.get("ARGUS_CONFIG_DIR"), Path(__file__).resolve().parents[1] / "configs", Path.cwd() / "configs"):
+        if c and (Path(c) / "train.yaml").is_file():
+            return Path(c)
+    raise ValueError("configs/train.yaml not found: run from the repository root or set ARGUS_CONFIG_DIR=<repo>/configs")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m argus.cache <train overrides> [shard=i num_shards=n] [merge=true]``."""
+    """``python -m policies.cache <train overrides> [shard=i num_shards=n] [merge=true]``."""
     from hydra import compose, initialize_config_dir
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -264,8 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         shard, num_shards, bs = int(own["shard"]), int(own["num_shards"]), int(own["batch_size"])
         merge = own["merge"].lower() in ("1", "true", "yes")
-        cfg_dir = Path(__file__).resolve().parents[1] / "configs"
-        with initialize_config_dir(config_dir=str(cfg_dir), version_base="1.3"):
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
             cfg = compose("train", overrides=rest)
         if merge:
             print(merge_shards(cfg, num_shards))

@@ -13,14 +13,19 @@ import pytest
 import torch
 from conftest import REPO, compose_train
 
-from policies.training import EpochSampler, atomic_torch_save, load_checkpoint, train
+from policies.checkpoint import atomic_torch_save, load_checkpoint
+from policies.distributed import EpochSampler
+from policies.training import train
 
 
 # ------------------------------------------------------------------------------ sampler (fast)
 def test_epoch_sampler_one_process_is_the_whole_permutation():
-    g = torch.Generator().manual_seed(3 * 1_000_003 + 2)
-    perm = torch.randperm(50, generator=g).tolist()
-    assert list(EpochSampler(50, 3, 2)) == perm
+    """Properties, not the seed formula: a permutation, a pure function of (seed, epoch), new per epoch and
+    per seed, and ``start`` skips exactly the first batches (what exact resume needs)."""
+    perm = list(EpochSampler(50, 3, 2))
+    assert sorted(perm) == list(range(50)) and perm != list(range(50))
+    assert perm == list(EpochSampler(50, 3, 2))
+    assert perm != list(EpochSampler(50, 3, 3)) and perm != list(EpochSampler(50, 4, 2))
     assert list(EpochSampler(50, 3, 2, start=16)) == perm[16:] and len(EpochSampler(50, 3, 2, start=16)) == 34
 
 

@@ -8,8 +8,9 @@ import pytest
 import torch
 from conftest import compose_train
 
-from argus.cache import CANONICAL, build_shard, cache_key, cache_paths, ensure_cache, merge_shards
-from policies.training import build, train
+from policies.cache import CANONICAL, build_shard, cache_key, cache_paths, ensure_cache, merge_shards
+from policies.build import build
+from policies.training import train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

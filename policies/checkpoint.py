@@ -1,0 +1,132 @@
+"""Policy checkpoints: atomic writes, format and config checks, weights, RNG state.
+
+A checkpoint is one ``torch.save`` dict (``format`` = :data:`CHECKPOINT_FORMAT`) with the model,
+optimizer, scheduler and EMA states, the data position, every RNG the loop uses and the
+``signature`` (policy / preprocess config, dims, image size) the head is rebuilt from. Files are
+written to a temporary sibling, fsync'ed and renamed, so a crash never leaves a torn file.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "check_reconstruction", "check_signature", "load_checkpoint",
+           "load_weights", "policy_state_dict", "reconstruction_identity", "rng_state", "set_rng_state"]
+
+CHECKPOINT_FORMAT = "argus-policy-checkpoint/1"
+
+
+def rng_state() -> dict[str, Any]:
+    st = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    if torch.cuda.is_available():
+        st["cuda"] = torch.cuda.get_rng_state_all()
+    return st
+
+
+def set_rng_state(st: Mapping[str, Any]) -> None:
+    torch.set_rng_state(st["torch"])
+    np.random.set_state(st["numpy"])
+    random.setstate(st["python"])
+    if "cuda" in st and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(st["cuda"])
+
+
+def atomic_torch_save(obj: Any, path: str | Path) -> None:
+    """``torch.save`` to a temporary sibling, fsync, then ``os.replace`` (never a torn file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        torch.save(obj, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if k not in a or k not in b:
+                out.append(f"{key}: {a.get(k, '<missing>')!r} vs {b.get(k, '<missing>')!r}")
+            else:
+                out += _diff(a[k], b[k], key)
+        return out
+    return [] if a == b else [f"{prefix}: {a!r} vs {b!r}"]
+
+
+def check_signature(stored: Mapping[str, Any], current: Mapping[str, Any], path: str | Path) -> None:
+    """ValueError listing what differs between a checkpoint's config and the current one."""
+    diffs = _diff(stored, current)
+    if diffs:
+        shown = "; ".join(diffs[:6]) + (f"; ... ({len(diffs) - 6} more)" if len(diffs) > 6 else "")
+        raise ValueError(f"checkpoint {path} was trained with another config (checkpoint vs now): {shown}. "
+                         "Use the same policy/preprocess/dataset overrides, or a new output_dir.")
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Read and sanity-check a checkpoint file (ValueError with the reason if it is not one of ours)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"checkpoint must be an existing file; got {str(path)!r}")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as e:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
+        raise ValueError(f"checkpoint {path} could not be read ({type(e).__name__}: {e})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint {path} is not an ARGUS policy checkpoint (expected format {CHECKPOINT_FORMAT!r})")
+    return ckpt
+
+
+def frozen_prefixes(policy: nn.Module) -> list[str]:
+    """State-dict prefixes of frozen reconstructions that their config rebuilds (their weights stay out
+    of checkpoints: VGGT-1B would add ~5 GB to every one)."""
+    from argus.reconstruction.base import Reconstruction
+
+    return [f"{n}." for n, m in policy.named_modules() if isinstance(m, Reconstruction) and m.reloadable and n]
+
+
+def policy_state_dict(policy: nn.Module) -> dict[str, Any]:
+    """``policy.state_dict()`` without the frozen, rebuildable reconstruction (see :func:`frozen_prefixes`)."""
+    skip = tuple(frozen_prefixes(policy))
+    return {k: v for k, v in policy.state_dict().items() if not (skip and k.startswith(skip))}
+
+
+def reconstruction_identity(policy: nn.Module) -> dict[str, Any] | None:
+    """The identity (class, weights, hash) of the policy's reconstruction backend, if it has one."""
+    from argus.reconstruction.base import Reconstruction
+
+    recs = [m for m in policy.modules() if isinstance(m, Reconstruction)]
+    return recs[0].identity() if recs else None
+
+
+def load_weights(policy: nn.Module, state: Mapping[str, Any], path: str | Path) -> None:
+    """Load a checkpoint's weights; only the frozen reconstruction's (rebuilt from its config) may be absent."""
+    try:
+        missing, unexpected = policy.load_state_dict(state, strict=False)
+    except RuntimeError as e:
+        first = str(e).splitlines()[0:3]
+        raise ValueError(f"checkpoint {path} does not fit this policy (another config?): {' '.join(first)}") from None
+    skip = tuple(frozen_prefixes(policy))
+    missing = [k for k in missing if not (skip and k.startswith(skip))]
+    if missing or unexpected:
+        shown = (missing + unexpected)[:4]
+        raise ValueError(f"checkpoint {path} does not fit this policy (another config?): missing {len(missing)} keys, "
+                         f"unexpected {len(unexpected)} (e.g. {shown})")
+
+
+def check_reconstruction(stored: Mapping[str, Any] | None, policy: nn.Module, path: str | Path) -> None:
+    """ValueError when the rebuilt reconstruction is not the one the checkpoint was trained with."""
+    now = reconstruction_identity(policy)
+    if stored is not None and now != stored:
+        raise ValueError(f"checkpoint {path} was trained with the reconstruction {dict(stored)}, but its config now "
+                         f"builds {now}: restore those weights (or retrain)")
