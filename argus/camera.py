@@ -46,6 +46,14 @@ def _view_direction(direction: Sequence[float] | Tensor) -> Tensor:
     return d / d.norm()
 
 
+def _fit_inputs(workspace, direction, image_size, margin) -> tuple[Tensor, Tensor, tuple[int, int], float]:
+    """Checked arguments of :meth:`CanonicalCamera.fit` and its orthographic twin."""
+    m = float(margin)
+    if not 0.0 <= m <= 0.45:
+        raise ValueError(f"margin must be in [0, 0.45] (fraction of the image per side); got {margin}")
+    return _box(workspace), _view_direction(direction), check_image_size(image_size), m
+
+
 def _vec3(x: Sequence[float] | Tensor, name: str) -> Tensor:
     t = torch.as_tensor(x, dtype=torch.float64)
     if t.shape != (3,) or not bool(torch.isfinite(t).all()):
@@ -160,9 +168,7 @@ class CanonicalCamera(nn.Module):
             margin: free fraction of the image on each side, in [0, 0.45].
             distance: eye to box centre (m) when ``fov_deg`` is None; default 1.5 x the box diagonal.
         """
-        box, d, (h, w), m = _box(workspace), _view_direction(direction), check_image_size(image_size), float(margin)
-        if not 0.0 <= m <= 0.45:
-            raise ValueError(f"margin must be in [0, 0.45] (fraction of the image per side); got {margin}")
+        box, d, (h, w), m = _fit_inputs(workspace, direction, image_size, margin)
         centre, corners = box.mean(0), _box_corners(box)
         diag = float((box[1] - box[0]).norm())
         R = cls._pose(centre + d, centre, cls._up_for(d)).double()  # orientation only; the eye slides along d below
@@ -219,9 +225,7 @@ class CanonicalCamera(nn.Module):
     ) -> CanonicalCamera:
         """Orthographic twin of :meth:`fit`: square pixels, the box's projection centred and touching
         the margin in the binding axis; the eye sits one box diagonal in front of the box."""
-        box, d, (h, w), m = _box(workspace), _view_direction(direction), check_image_size(image_size), float(margin)
-        if not 0.0 <= m <= 0.45:
-            raise ValueError(f"margin must be in [0, 0.45] (fraction of the image per side); got {margin}")
+        box, d, (h, w), m = _fit_inputs(workspace, direction, image_size, margin)
         centre, corners = box.mean(0), _box_corners(box)
         T = cls._pose(centre + d, centre, cls._up_for(d)).double()
         T[:3, 3] = centre + float((box[1] - box[0]).norm()) * d

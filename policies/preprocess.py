@@ -43,7 +43,7 @@ class Preprocess(nn.Module):
     #: the head uses one encoder per view (False: one view, or a shared encoder)
     separate_encoders: bool = True
     #: random-crop ratio a head uses when its config leaves it open (``crop_ratio: null``)
-    default_crop_ratio: float = 0.8
+    default_crop_ratio: float = 0.9
     #: action representation a head uses when its config leaves it open (``action_mode: null``)
     default_action_mode: str = "absolute"
 

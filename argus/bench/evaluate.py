@@ -160,13 +160,19 @@ class EvalResult:
         """Success rate per region, in percent."""
         return {r: 100.0 * s / self.episodes_per_region for r, s in self.successes.items()}
 
+    def _region_rates(self) -> list[float]:
+        # the paper's mean is over the camera regions; ``fixed`` (training cameras) is a diagnostic beside them
+        rates = self.rates()
+        regions = [r for r in rates if r in REGIONS]
+        return [rates[r] for r in (regions or list(rates))]
+
     def mean(self) -> float:
-        """Mean success rate over regions (percent)."""
-        return float(np.mean(list(self.rates().values())))
+        """Mean success rate over the regions (a)-(e) evaluated (percent); ``fixed`` alone if only it was."""
+        return float(np.mean(self._region_rates()))
 
     def stderr(self) -> float:
         """Standard error of the mean over regions (percent): sample std (ddof=1) / sqrt(#regions)."""
-        r = np.array(list(self.rates().values()))
+        r = np.array(self._region_rates())
         return float(r.std(ddof=1) / math.sqrt(len(r))) if len(r) > 1 else 0.0
 
     def to_dict(self) -> dict[str, Any]:
@@ -202,7 +208,7 @@ def markdown_table(results: Sequence[EvalResult]) -> str:
     if not results:
         raise ValueError("results must hold at least one EvalResult; got none")
     regions = [r for r in EVAL_CAMERAS if any(r in res.successes for res in results)]
-    head = "| Method | " + " | ".join(f"({r})" for r in regions) + " | Mean ± SE (%) |"
+    head = "| Method | " + " | ".join(f"({r})" for r in regions) + " | Mean ± SE (%, regions) |"
     sep = "|---|" + "---:|" * len(regions) + "---:|"
     rows = [head, sep]
     for res in results:

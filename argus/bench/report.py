@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from argus.bench.evaluate import EvalResult, markdown_table
 
@@ -19,10 +20,12 @@ def report(paths: Sequence[str]) -> str:
     if not paths:
         raise ValueError("paths must name at least one results.json; got none")
     results = [EvalResult.load(p) for p in paths]
+    for p, r in zip(paths, results):  # a row per file, named by it (files of one method differ in version / seed)
+        r.method = Path(p).stem
     lines = [markdown_table(results), ""]
     for p, r in zip(paths, results):
         t = r.timing or {}
-        what = [f"{r.method} ({r.task})"]
+        what = [f"{r.task}"]
         if t.get("step") is not None:
             what.append(f"step {t['step']}")
         if t.get("train_seconds"):

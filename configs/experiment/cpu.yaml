@@ -16,7 +16,7 @@ dataset:
   root: ${paths.data_dir}/bench_${dataset.task}_${dataset.regime}_cpu64
   generate:
     kind: bench
-    episodes: 200
+    episodes: 400
     image_size: 64
     seed: 0
   canonical:                    # 72 px with an 8% margin: the 0.9 random crop (64 px) keeps the placement area
@@ -42,7 +42,7 @@ policy:
   spatial_softmax_num_keypoints: 32
   down_dims: [64, 128, 256]
   diffusion_step_embed_dim: 64
-  crop_ratio: null              # the preprocessing decides: 0.8 for raw cameras, 0.9 for the canonical view
+  crop_ratio: null              # the preprocessing decides: 0.9 for raw cameras and the (72 px, margin 8%) canonical view
   prediction_type: sample
   num_inference_steps: 10
 env:

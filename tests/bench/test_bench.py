@@ -497,5 +497,20 @@ def test_report_tables_come_from_results_files(tmp_path):
     back = EvalResult.load(p)
     assert back.successes == r.successes and back.mean() == r.mean() == 80.0
     out = report([str(p)])
-    assert "| dp_argus (pick_place) | 9/10 | 7/10 | 80.0 ± 10.0 |" in out and "step 3500, trained 30.0 min" in out
+    assert "| r (pick_place) | 9/10 | 7/10 | 80.0 ± 10.0 |" in out and "step 3500, trained 30.0 min" in out
     assert main([str(tmp_path / "missing.json")]) == 2
+
+
+def test_evaluation_seed_families_are_disjoint():
+    """env.seed picks a family of layouts: validation (1) and report (0) never share a layout, nor with training."""
+    from argus.bench.dataset import episode_seed
+    from argus.bench.evaluate import EVAL_CAMERAS, eval_seeds
+
+    fam = {s: {eval_seeds(s, r, k)[0] for r in EVAL_CAMERAS for k in range(50)} for s in (0, 1)}
+    cams = {s: {eval_seeds(s, r, k)[1] for r in EVAL_CAMERAS for k in range(50)} for s in (0, 1)}
+    from gymnasium.utils.seeding import np_random
+
+    # the object seed env.reset(seed=episode_seed(...)) derives for a training demonstration
+    train = {int(np_random(episode_seed(0, e, a))[0].integers(0, 2**31 - 1, size=2)[0]) for e in range(300) for a in range(2)}
+    assert len(fam[0]) == len(fam[1]) == 50 and not fam[0] & fam[1] and not (fam[0] | fam[1]) & train
+    assert len(cams[0]) == 50 * len(EVAL_CAMERAS) and not cams[0] & cams[1]
