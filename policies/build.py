@@ -58,7 +58,8 @@ def check_pairing(policy_config: Any, preprocess: Preprocess) -> None:
     """ValueError unless the head declares it takes this preprocessing (``accepts_preprocess``, None = any)."""
     ok = getattr(policy_config, "accepts_preprocess", None)
     if ok is not None and preprocess.name not in ok:
-        raise ValueError(f"policy={policy_config.name} takes preprocess={'|'.join(ok)}; got preprocess={preprocess.name}")
+        want = " or ".join(f"preprocess={p}" for p in ok)
+        raise ValueError(f"policy={policy_config.name} needs {want}; got preprocess={preprocess.name}")
 
 
 def _instantiate(node: DictConfig, name: str) -> Any:

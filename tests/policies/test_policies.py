@@ -183,7 +183,7 @@ def test_dda_select_action_shapes_and_bad_preprocess(synthetic_data_dir, tmp_pat
     policy.reset()
     acts = [policy.select_action(env_obs(item)) for _ in range(9)]
     assert all(a.shape == (1, 4) and torch.isfinite(a).all() for a in acts)
-    with pytest.raises(ValueError, match=r"policy=dda needs preprocess=none .* or preprocess=argus"):
+    with pytest.raises(ValueError, match=r"policy=dda needs preprocess=none or preprocess=argus; got preprocess=kyc"):
         build(dda(synthetic_data_dir, tmp_path, "preprocess=kyc"))
     obs = env_obs(item)
     del obs["observation.depth.cam1"]

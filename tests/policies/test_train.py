@@ -200,7 +200,7 @@ def test_cpu_recipe_generates_its_dataset(tmp_path):
     """experiment=cpu with a missing dataset.root writes the benchmark dataset first, then trains."""
     root = tmp_path / "data" / "pp"
     cfg = compose_train(["experiment=cpu", "preprocess=argus", f"dataset.root={root}", "dataset.generate.episodes=1",
-                         "dataset.generate.image_size=32", "dataset.canonical.image_size=[32,32]", "steps=2",
+                         "dataset.generate.image_size=32", "dataset.canonical.image_size=[32,32]", "steps=2", "batch_size=8",
                          "progress=false", f"output_dir={tmp_path / 'run'}"])
     out = train(cfg)
     assert (root / "meta" / "info.json").is_file() and len(out["losses"]) == 2
