@@ -111,8 +111,8 @@ def precompute_views(frames: InMemoryFrames, preprocess: Any, batch_size: int = 
             for k in frames.keys:
                 x = frames.data[k][sl]
                 if k in frames.image_keys:
-                    x = x.permute(0, 3, 1, 2).float().div_(255.0) if x.dtype == torch.uint8 else x.float()
-                batch[k] = x[:, None].float()
+                    x = x.permute(0, 3, 1, 2).float().div_(255.0) if x.dtype == torch.uint8 else x
+                batch[k] = x[:, None].float()  # [b, T=1, ...]
             v = preprocess(batch)["views"][:, 0, 0]  # [b, C, h, w] in [0, 1]
             v8 = (v.clamp(0, 1) * 255 + 0.5).to(torch.uint8).permute(0, 2, 3, 1)
             if views is None:

@@ -16,7 +16,7 @@ from typing import Any
 
 import torch
 
-__all__ = ["EpochSampler", "Dist", "init_distributed", "resolve_device"]
+__all__ = ["EpochSampler", "Dist", "available_cores", "init_distributed", "resolve_device"]
 
 
 class EpochSampler(torch.utils.data.Sampler[int]):
@@ -123,3 +123,11 @@ def init_distributed(device_name: str) -> tuple[Dist, torch.device]:
     if owns:
         torch.distributed.init_process_group(backend=backend, device_id=dev if dev.type == "cuda" else None)
     return Dist(rank, local_rank, world, owns), dev
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (affinity-aware)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1

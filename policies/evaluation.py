@@ -9,7 +9,6 @@ videos (input views, and the canonical view for ``preprocess=argus``).
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,7 @@ from torch import nn
 from policies.preprocess import ArgusPreprocess
 from policies.build import rebuild_policy
 from policies.checkpoint import check_reconstruction, load_checkpoint, load_weights
-from policies.distributed import resolve_device
+from policies.distributed import available_cores, resolve_device
 
 log = logging.getLogger("argus.eval")
 
@@ -137,7 +136,7 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return f"cpu: {len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()} cores, {cpu}"
+    return f"cpu: {available_cores()} cores, {cpu}"
 
 
 def evaluate_during_training(policy: nn.Module, ema: Any, params: list, cfg: Any, out_dir: Path,

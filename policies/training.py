@@ -42,7 +42,7 @@ from policies.checkpoint import (
     CHECKPOINT_FORMAT, atomic_torch_save, check_signature, load_checkpoint, load_weights, policy_state_dict, rng_state,
     set_rng_state,
 )
-from policies.distributed import Dist, EpochSampler, init_distributed
+from policies.distributed import Dist, EpochSampler, available_cores, init_distributed
 from policies.factory import batch_to_device
 
 log = logging.getLogger("argus.train")
@@ -55,14 +55,6 @@ class TrainingInterrupted(RuntimeError):
 
 COST_PROBE_STEPS = 5
 """Steps timed before the run's cost is estimated (see :func:`warn_cost`)."""
-
-
-def available_cores() -> int:
-    """CPU cores this process may run on (affinity-aware)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: float) -> str:
