@@ -95,11 +95,17 @@ def gather_views(
         out["T_world_cam"] = torch.stack([batch[T_key(c)].reshape(B, T, 4, 4) for c in cameras], 2).float()
     if depth:
         H, W = imgs[0].shape[-2:]
+        deps = []
         for c in cameras:
             v = batch[depth_key(c)]
+            if v.ndim == 5 and v.shape[2] == 1:  # LeRobot depth maps come as [B, T, 1, H, W]
+                v = v[:, :, 0]
             if v.shape != (B, T, H, W):
-                raise ValueError(f"{depth_key(c)} must be [B, T, H, W] = [{B}, {T}, {H}, {W}] metres; got {_shape(v)}")
-        out["depth"] = torch.stack([batch[depth_key(c)] for c in cameras], 2).float()
+                raise ValueError(
+                    f"{depth_key(c)} must be [B, T, H, W] (or [B, T, 1, H, W]) = [{B}, {T}, {H}, {W}] metres; got {_shape(v)}"
+                )
+            deps.append(v)
+        out["depth"] = torch.stack(deps, 2).float()
     return out
 
 

@@ -207,6 +207,7 @@ class VistaDepthPreprocess(NonePreprocess):
     z axis through the point the camera looks at (``+-arc_deg``), an elevation change about the
     camera's x axis (``+-elevation_deg``), and a small translation (``+-translate_m``). Actions are
     unchanged; pixels nothing projects to are black. At inference (``eval()``) it is the identity.
+    A training call also returns the poses the views were rendered from (``T_world_cam [B, T, V, 4, 4]``).
     """
 
     name = "vista_depth"
@@ -236,7 +237,7 @@ class VistaDepthPreprocess(NonePreprocess):
         # One perturbation per (b, v), shared across the T frames.
         do = torch.rand(B, V, device=dev) < self.p
         if not bool(do.any()):
-            return {"views": img}
+            return {"views": img, "T_world_cam": T}
         u = lambda: torch.rand(B * V, device=dev) * 2 - 1  # noqa: E731
         arc, elev = u() * math.radians(self.arc_deg), u() * math.radians(self.elevation_deg)
         trans = torch.stack([u(), u(), u()], -1) * self.translate_m
@@ -254,6 +255,7 @@ class VistaDepthPreprocess(NonePreprocess):
         M[:, :3, :3] = R
         M[:, :3, 3] = pivot - (R @ pivot[:, :, None])[..., 0] + trans
         M = M[:, None].expand(B * V, Tn, 4, 4).reshape(B, V, Tn, 4, 4).transpose(1, 2)  # [B, T, V, 4, 4]
+        M = torch.where(do[:, None, :, None, None], M, torch.eye(4, device=dev, dtype=M.dtype))
         T_new = M @ T
         pts = transform_points(T.flatten(0, 2), unproject_depth(depth.flatten(0, 2), K.flatten(0, 2)).reshape(-1, H * W, 3))
         valid = (torch.isfinite(depth) & (depth > 0)).flatten(0, 2).reshape(-1, H * W)
@@ -263,4 +265,4 @@ class VistaDepthPreprocess(NonePreprocess):
                                (H, W), valid=valid[sel], **({} if self.splat_radius is None else {"radius": float(self.splat_radius)}))
         out = img.flatten(0, 2).clone()
         out[sel] = rendered.to(dt).clamp(0, 1)
-        return {"views": out.reshape(B, Tn, V, 3, H, W)}
+        return {"views": out.reshape(B, Tn, V, 3, H, W), "T_world_cam": T_new}

@@ -4,9 +4,10 @@ The scene is a textured table plane (z = 0, world = robot base frame) with a red
 green end-effector marker. Each episode moves the end effector from a random start towards the
 target; the action is the next end-effector target (xyz in the world frame) plus a gripper value
 that closes near the target. Two (or more) pinhole cameras look at the table; images, z-depth and
-per-frame calibration are written with the same feature names as the MuJoCo benchmark
-(``observation.images.<cam>``, ``observation.depth.<cam>``, ``camera.<cam>.T_world_cam`` (16,),
-``camera.<cam>.K`` (9,)), so every preprocessing path can run on it without the simulator.
+per-frame calibration are written with the MuJoCo benchmark's schema
+(:func:`argus.bench.dataset.camera_features`: ``observation.images.<cam>``, depth maps
+``observation.depth.<cam>`` in metres, ``camera.<cam>.T_world_cam`` (16,), ``camera.<cam>.K`` (9,)),
+so every preprocessing path runs on the format real runs use, without the simulator.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from torch import Tensor
 
 from argus.geometry import intrinsics_from_fov, look_at, pixel_rays
 
-__all__ = ["camera_features", "render_plane_scene", "make_synthetic_dataset", "synthetic_camera"]
+__all__ = ["render_plane_scene", "make_synthetic_dataset", "synthetic_camera"]
 
 
 def synthetic_camera(
@@ -67,28 +68,6 @@ def render_plane_scene(
     return img.clamp(0, 1), depth
 
 
-def camera_features(cameras: list[str], image_size: tuple[int, int], depth: bool = True) -> dict:
-    """LeRobot feature specs for the camera streams of the project's datasets."""
-    h, w = image_size
-    feats: dict = {}
-    for cam in cameras:
-        feats[f"observation.images.{cam}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-        if depth:
-            feats[f"observation.depth.{cam}"] = {
-                "dtype": "float32", "shape": (h, w), "names": ["height", "width"],
-                "info": {"unit": "m", "convention": "z-depth along the optical axis; 0 = no measurement"},
-            }
-        feats[f"camera.{cam}.T_world_cam"] = {
-            "dtype": "float32", "shape": (16,), "names": None,
-            "info": {"convention": "row-major 4x4 camera-to-world, OpenCV camera axes, world = robot base, metres"},
-        }
-        feats[f"camera.{cam}.K"] = {
-            "dtype": "float32", "shape": (9,), "names": None,
-            "info": {"convention": "row-major 3x3 pinhole intrinsics in pixels of the stored image"},
-        }
-    return feats
-
-
 def make_synthetic_dataset(
     root: str | Path, episodes: int = 4, steps: int = 24, image_size: tuple[int, int] = (32, 32),
     cameras: tuple[str, ...] = ("cam0", "cam1"), calibration: bool = True, depth: bool = True,
@@ -101,6 +80,8 @@ def make_synthetic_dataset(
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from argus.bench.dataset import camera_features, load_dataset
+
     if regime not in ("fixed", "diverse"):
         raise ValueError(f"regime must be 'fixed' or 'diverse'; got {regime!r}")
     g = torch.Generator().manual_seed(seed)
@@ -108,10 +89,7 @@ def make_synthetic_dataset(
         "observation.state": {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
         "action": {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
     }
-    cam_feats = camera_features(list(cameras), image_size, depth=depth)
-    if not calibration:
-        cam_feats = {k: v for k, v in cam_feats.items() if not k.startswith("camera.")}
-    feats.update(cam_feats)
+    feats.update(camera_features(list(cameras), image_size, depth=depth, calibration=calibration))
     ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=feats, root=root, use_videos=False)
     base_az = [-60.0 + 120.0 * i / max(1, len(cameras) - 1) for i in range(len(cameras))] if len(cameras) > 1 else [0.0]
     for _ in range(episodes):
@@ -136,7 +114,7 @@ def make_synthetic_dataset(
                 img, dep = render_plane_scene(K, T, image_size, target, ee[:2])
                 frame[f"observation.images.{cam}"] = (img.permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
                 if depth:
-                    frame[f"observation.depth.{cam}"] = dep.float().numpy()
+                    frame[f"observation.depth.{cam}"] = dep.float().numpy()[..., None]  # [H, W, 1] depth map
                 if calibration:
                     frame[f"camera.{cam}.T_world_cam"] = T.reshape(16).float().numpy()
                     frame[f"camera.{cam}.K"] = K.reshape(9).float().numpy()
@@ -144,7 +122,7 @@ def make_synthetic_dataset(
             ee = nxt
         ds.save_episode()
     ds.finalize()
-    return LeRobotDataset(repo_id, root=root)
+    return load_dataset(root, repo_id)
 
 
 if __name__ == "__main__":  # pragma: no cover - CLI convenience

@@ -31,7 +31,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -60,22 +60,25 @@ MARKER = "meta/argus_bench.json"
 """Written last into a complete dataset: generation config and per-episode seeds/cameras."""
 
 
-def dataset_features(image_size: tuple[int, int]) -> dict[str, dict[str, Any]]:
-    """LeRobot feature spec of a benchmark dataset."""
+def camera_features(
+    cameras: Sequence[str], image_size: tuple[int, int], depth: bool = True, calibration: bool = True
+) -> dict[str, dict[str, Any]]:
+    """LeRobot feature spec of the camera streams: RGB, depth maps (``is_depth_map``) and calibration.
+
+    The one schema of the project's datasets (benchmark and synthetic alike).
+    """
     h, w = image_size
     f: dict[str, dict[str, Any]] = {}
-    for n in CAMERA_NAMES:
+    for n in cameras:
         f[f"observation.images.{n}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-    for n in CAMERA_NAMES:
+    for n in cameras if depth else ():
         f[f"observation.depth.{n}"] = {
             "dtype": "image",
             "shape": (h, w, 1),
             "names": ["height", "width", "channels"],
             "info": {"is_depth_map": True, "depth_unit": "m", "convention": DEPTH_INFO},
         }
-    f["observation.state"] = {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)}
-    f["action"] = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
-    for n in CAMERA_NAMES:
+    for n in cameras if calibration else ():
         f[f"camera.{n}.T_world_cam"] = {
             "dtype": "float32",
             "shape": (16,),
@@ -89,6 +92,15 @@ def dataset_features(image_size: tuple[int, int]) -> dict[str, dict[str, Any]]:
             "info": {"convention": K_INFO},
         }
     return f
+
+
+def dataset_features(image_size: tuple[int, int]) -> dict[str, dict[str, Any]]:
+    """LeRobot feature spec of a benchmark dataset."""
+    return {
+        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
+        "action": {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
+        **camera_features(CAMERA_NAMES, image_size),
+    }
 
 
 def episode_seed(seed: int, episode: int, attempt: int) -> int:

@@ -8,6 +8,7 @@ import pytest
 import torch
 from conftest import compose_train
 
+from argus.bench.dataset import load_dataset
 from policies.cache import CANONICAL, build_shard, cache_key, cache_paths, ensure_cache, merge_shards
 from policies.build import build
 from policies.training import train
@@ -33,7 +34,7 @@ def test_cache_shards_merge_and_match_online_views(synthetic_data_dir, tmp_path)
     ds = LeRobotDataset("x", root=merged)
     assert ds.num_episodes == 6 and ds.num_frames == 120
     assert f"observation.images.{CANONICAL}" in ds.meta.features and "camera.cam0.K" in ds.meta.features
-    src = LeRobotDataset("y", root=synthetic_data_dir / "synthetic_fixed")
+    src = load_dataset(synthetic_data_dir / "synthetic_fixed")  # depth maps in metres, as training reads them
     pre = build(cfg)["preprocess"].eval()
     for m, s in ((0, 0), (25, 45), (70, 30)):  # merged frame -> source frame (merged ep 1 = source ep 2, ep 3 = source ep 1)
         item = src[s]

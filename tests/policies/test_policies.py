@@ -108,14 +108,36 @@ def test_vista_depth_rerenders_views_in_training_only(synthetic_data_dir, tmp_pa
     pre.eval()
     torch.testing.assert_close(pre(batch)["views"], raw)
     pre.train()
-    torch.manual_seed(0)
-    aug = pre(batch)["views"]
-    assert aug.shape == raw.shape and float(aug.min()) >= 0 and float(aug.max()) <= 1
-    assert float((aug - raw).abs().mean()) > 0.01  # a different viewpoint
-    # zero perturbation re-renders the same view (splatting its own depth back)
-    pre.arc_deg = pre.elevation_deg = pre.translate_m = 0.0
-    same = pre(batch)["views"]
-    assert float((same - raw).abs().mean()) < 0.03
+    out = pre(batch)
+    assert out["views"].shape == raw.shape and out["T_world_cam"].shape == (*raw.shape[:3], 4, 4)
+    assert not torch.allclose(out["T_world_cam"][0, 0, 0], batch["camera.cam0.T_world_cam"][0, 0].reshape(4, 4))
+
+
+def test_vista_depth_view_is_what_a_camera_at_the_new_pose_sees():
+    """The augmented view of the analytic table scene equals the scene ray-cast from the pose it reports."""
+    from policies.preprocess import VistaDepthPreprocess
+    from policies.synthetic import render_plane_scene, synthetic_camera
+
+    size, target, ee = (64, 64), torch.tensor([0.05, -0.04]), torch.tensor([-0.08, 0.06])
+    K, T = synthetic_camera(20.0, 50.0, image_size=size)
+    img, depth = render_plane_scene(K, T, size, target, ee)
+    batch = {"observation.images.cam0": img[None, None], "observation.depth.cam0": depth[None, None],
+             "camera.cam0.K": K.reshape(1, 1, 9), "camera.cam0.T_world_cam": T.reshape(1, 1, 16)}
+    pre = VistaDepthPreprocess(["cam0"], p=1.0, arc_deg=25.0, elevation_deg=8.0, translate_m=0.02).train()
+    for seed in range(3):
+        torch.manual_seed(seed)
+        out = pre(batch)
+        view, T_new = out["views"][0, 0, 0], out["T_world_cam"][0, 0, 0]
+        angle = torch.rad2deg(torch.arccos(((T_new[:3, :3].T @ T[:3, :3]).trace() - 1).clamp(-2, 2) / 2))
+        assert 0.5 < float(angle) <= (25.0**2 + 8.0**2) ** 0.5 + 1e-3  # moved, within the configured range
+        truth, _ = render_plane_scene(K, T_new, size, target, ee)
+        old_view_err = (img - truth).abs().mean(0)
+        covered = view.amax(0) > 0
+        err = (view - truth).abs().mean(0)
+        assert covered.float().mean() > 0.6
+        # nearly every covered pixel matches the new camera; the unaugmented image does not
+        assert float((err[covered] < 0.1).float().mean()) > 0.9, seed
+        assert float(err[covered].median()) < 0.02 < float(old_view_err[covered].mean()), seed
 
 
 # ------------------------------------------------------------------------------ bad input
