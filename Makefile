@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo quickstart cpu-recipe test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench clean
+.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs).
 SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
@@ -74,6 +74,16 @@ quickstart: $(STAMP)
 cpu-recipe: $(STAMP)
 	$(PY) train.py experiment=cpu preprocess=argus hydra.run.dir=outputs/cpu_argus
 	$(PY) eval.py checkpoint=outputs/cpu_argus/checkpoints/last.pt env.regions=[a] env.episodes_per_region=10 env.seed=0 hydra.run.dir=outputs/cpu_argus/eval
+
+## The viewpoint study (docs/results.md): every missing cell of the grid trained with experiment=cpu and evaluated
+## in the five regions (results/<task>/<regime>/<method>/seed<S>.json, commit them), then the tables and chart.
+STUDY ?= jobs=2
+study: $(STAMP)
+	$(PY) -m policies.study $(STUDY)
+	$(PY) -m argus.bench.report study
+
+report: $(STAMP)
+	$(PY) -m argus.bench.report study
 
 clean:
 	rm -rf outputs multirun .pytest_cache

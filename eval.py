@@ -33,12 +33,9 @@ def main(cfg: DictConfig) -> float:
         print(f"{t['env_steps']} env steps in {t['seconds']:.1f} s = {t['env_steps_per_s']:.1f} steps/s with {t['num_envs']} envs "
               f"(policy {t['policy_s']:.1f} s, simulation + rendering {t['sim_s']:.1f} s)")
     if cfg.get("results_file"):  # results accumulate in the repository (results/...), tables are made from them
-        import pathlib
+        from policies.checkpoint import atomic_write_text
 
-        dest = pathlib.Path(str(cfg.results_file))
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        dest.write_text(res.to_json())
-        log.info("results also written to %s", dest)
+        log.info("results also written to %s", atomic_write_text(res.to_json(), str(cfg.results_file)))
     log.info("results in %s", cfg.out_dir)
     return float(res.mean())
 

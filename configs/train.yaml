@@ -26,6 +26,15 @@ checkpoint_path: null           # or resume from this checkpoint file
 save_freq: 5000
 log_freq: 50
 eval_freq: 0                    # closed-loop evaluation every N steps (needs env=bench)
+method: null                    # the run's name in results tables (null: task_name, e.g. dp_argus)
+
+final_eval:                     # after the last step: eval.py on last.pt (EMA), results in <output_dir>/eval_final
+  enabled: false
+  regions: [fixed, a, b, c, d, e]   # the training cameras (a diagnostic) and the paper's five regions
+  episodes_per_region: 10
+  seed: 0                       # 0 = the reported layouts; 1 = validation
+  publish: false                # also write <paths.results_dir>/<task>/<regime>/<method>/seed<S>.json (the study's cell)
+  results_file: null            # or write it here
 
 optim:
   lr: 1.0e-4

@@ -18,8 +18,9 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "check_reconstruction", "check_signature", "load_checkpoint",
-           "load_weights", "policy_state_dict", "reconstruction_identity", "rng_state", "set_rng_state"]
+__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature",
+           "code_version", "config_hash", "load_checkpoint", "load_weights", "policy_state_dict", "reconstruction_identity",
+           "rng_state", "set_rng_state"]
 
 CHECKPOINT_FORMAT = "argus-policy-checkpoint/1"
 
@@ -49,6 +50,55 @@ def atomic_torch_save(obj: Any, path: str | Path) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def atomic_write_text(text: str, path: str | Path) -> Path:
+    """Write ``text`` to a temporary sibling, fsync, then ``os.replace`` (results files are never torn)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+# Where a run writes or how fast it goes, not what it learns: left out of config_hash.
+_VOLATILE = ("paths", "output_dir", "progress", "resume", "checkpoint_path", "logger", "num_workers", "device",
+             "torch_threads", "save_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "value_checks")
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """Short sha256 of a training config without run-local entries (paths, logging, evaluation, dataset.root).
+
+    Two runs with the same hash trained the same thing (same data generator, preprocessing, head,
+    optimisation and seed); the study's results files record it.
+    """
+    import hashlib
+    import json
+
+    c = {k: v for k, v in config.items() if k not in _VOLATILE}
+    if isinstance(c.get("dataset"), Mapping):
+        c["dataset"] = {k: v for k, v in c["dataset"].items() if k not in ("root", "repo_id", "in_memory")}
+    return hashlib.sha256(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def code_version(repo: str | Path | None = None) -> str | None:
+    """``git`` commit of the code that runs (``+dirty`` with uncommitted changes), or None outside a checkout."""
+    import subprocess
+
+    root = Path(repo) if repo is not None else Path(__file__).resolve().parents[1]
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        if sha.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha.stdout.strip() + ("+dirty" if dirty else "")
 
 
 def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:

@@ -18,7 +18,9 @@ from torch import nn
 
 from policies.preprocess import ArgusPreprocess
 from policies.build import rebuild_policy
-from policies.checkpoint import check_reconstruction, load_checkpoint, load_weights
+from policies.checkpoint import (
+    atomic_write_text, check_reconstruction, code_version, config_hash, load_checkpoint, load_weights,
+)
 from policies.distributed import available_cores, resolve_device
 
 log = logging.getLogger("argus.eval")
@@ -115,11 +117,37 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     method = cfg.get("method") or train_cfg.get("task_name") or "policy"
     log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
     meta = {"checkpoint": str(cfg["checkpoint"]), "step": int(ckpt["step"]), "train_seconds": ckpt.get("train_seconds"),
+            "commit": ckpt.get("commit"), "eval_commit": code_version(),
+            "config_hash": ckpt.get("config_hash") or (config_hash(train_cfg) if train_cfg else None),
             "train_task": train_cfg.get("task_name"), "train_seed": train_cfg.get("seed"),
             "train_dataset": {k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},
             "eval_seed": int(cfg["env"]["seed"])}
     return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
                          bool(cfg.get("progress", True)), meta)
+
+
+def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
+    """``final_eval`` of a training run: ``eval.py checkpoint=<last.pt>`` with the ``final_eval`` settings.
+
+    Writes ``results.json`` to ``out_dir``; with ``final_eval.publish=true`` also the study's cell file
+    ``<paths.results_dir>/<task>/<regime>/<method>/seed<S>.json`` (or ``final_eval.results_file``).
+    """
+    from omegaconf import OmegaConf
+
+    from argus.bench.report import cell_path
+
+    c = OmegaConf.to_container(cfg, resolve=True)
+    fe, method = c["final_eval"], c.get("method") or c.get("task_name") or "policy"
+    env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed") if fe.get(k) is not None}}
+    res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
+                               "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True))})
+    dest = fe.get("results_file")
+    if dest is None and fe.get("publish"):
+        dest = cell_path(c["paths"]["results_dir"], c["dataset"]["task"], c["dataset"]["regime"], method, int(c["seed"]))
+    if dest is not None:
+        log.info("results written to %s", atomic_write_text(res.to_json(), dest))
+    log.info("final evaluation: %s", res.to_markdown().splitlines()[-1])
+    return res
 
 
 def machine() -> str:

@@ -39,8 +39,8 @@ from torch import nn
 
 from policies.build import _instantiate, build
 from policies.checkpoint import (
-    CHECKPOINT_FORMAT, atomic_torch_save, check_signature, load_checkpoint, load_weights, policy_state_dict, rng_state,
-    set_rng_state,
+    CHECKPOINT_FORMAT, atomic_torch_save, check_signature, code_version, config_hash, load_checkpoint, load_weights,
+    policy_state_dict, rng_state, set_rng_state,
 )
 from policies.distributed import Dist, EpochSampler, available_cores, init_distributed
 from policies.factory import batch_to_device
@@ -94,6 +94,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     steps = int(cfg.steps)
     if steps < 1:
         raise ValueError(f"steps must be >= 1; got {steps}")
+    if (cfg.get("final_eval") or {}).get("enabled") and cfg.get("env") is None:
+        raise ValueError("final_eval.enabled=true needs a benchmark to evaluate in (env=bench, dataset=bench); got env=none")
     dist, device = init_distributed(str(cfg.device))
     try:
         return _train(cfg, dist, device, steps, get_scheduler, EMAModel, tqdm)
@@ -218,12 +220,14 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 "ema": ema.state_dict() if ema is not None else None, "rng": rng_state(), "signature": signature,
                 "config": OmegaConf.to_container(cfg, resolve=True), "run_id": getattr(logger, "run_id", None),
                 "train_seconds": train_seconds + time.perf_counter() - t0,  # wall time in the loop, over resumes
+                "commit": commit, "config_hash": config_hash(OmegaConf.to_container(cfg, resolve=True)),
             }
             if dist.enabled:
                 ck.update(world_size=dist.world_size, rng_per_rank=rngs)
             atomic_torch_save(ck, path)
         dist.barrier()
 
+    commit = (ckpt.get("commit") if resume_from is not None else None) or code_version()  # the code that began the run
     epoch, batch_in_epoch, it = loader(epoch, batch_in_epoch)
     policy.train()
     losses: list[float] = []
@@ -287,8 +291,16 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 pbar.close()
                 raise TrainingInterrupted(f"interrupted after step {step} (debug.interrupt_after_step)")
     pbar.close()
+    elapsed = time.perf_counter() - t0
+    result = None
+    if (cfg.get("final_eval") or {}).get("enabled") and dist.main:  # the run's closed-loop result, exactly as eval.py would compute it
+        from policies.evaluation import final_evaluation
+
+        result = final_evaluation(cfg, last, out_dir / "eval_final")
+        if logger is not None:
+            logger.log({"eval/success_mean": result.mean(), **{f"eval/success_{r}": v for r, v in result.rates().items()}}, step)
+    dist.barrier()
     if logger is not None:
         logger.finish()
-    elapsed = time.perf_counter() - t0
     return {"losses": losses, "output_dir": str(out_dir), "checkpoint": str(last), "steps": step,
-            "samples_per_s": samples / max(elapsed, 1e-9), "policy": policy}
+            "samples_per_s": samples / max(elapsed, 1e-9), "policy": policy, "result": result}

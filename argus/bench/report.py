@@ -1,18 +1,244 @@
-"""Tables from committed evaluation results: ``python -m argus.bench.report results/<dir>/*.json``.
+"""Tables and figures from committed evaluation results, never typed by hand.
 
-Each file is a ``results.json`` written by :func:`argus.bench.evaluate.evaluate_policy` (``eval.py
-results_file=...``); the table is the paper's layout (successes out of K per region, mean +- s.e.),
-one row per file, with the training wall time and step when the file records them. Tables are
-made from these files, never typed.
+``python -m argus.bench.report results/<dir>/*.json``
+    one row per file (a ``results.json`` written by :func:`argus.bench.evaluate.evaluate_policy`,
+    e.g. by ``eval.py results_file=...``), the paper's layout (successes out of K per region,
+    mean +- s.e.), with the training wall time and step when the file records them.
+
+``python -m argus.bench.report study [results_dir=results] [out=docs/results.md] [readme=README.md]``
+    the viewpoint study: every cell file ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``
+    (:func:`cell_path`, written by ``train.py final_eval.publish=true`` or ``python -m policies.study``)
+    -> ``docs/results.md`` (per task and regime: methods x regions, successes averaged over seeds,
+    mean +- s.e. over the five regions, the seeds and training time behind each row) and a bar chart
+    PNG beside it (regions x methods, error bars); the README's headline table between its
+    ``study`` markers is rewritten too (``readme=`` to skip).
 """
 
 from __future__ import annotations
 
+import math
+import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from argus.bench.cameras import REGIONS
 from argus.bench.evaluate import EvalResult, markdown_table
+
+__all__ = ["Cell", "cell_path", "headline_markdown", "load_cells", "report", "study_figure", "study_markdown", "study_report"]
+
+_SEED_FILE = re.compile(r"^seed(\d+)\.json$")
+
+METHOD_ORDER = ("dp_argus", "dp_none", "dp_kyc", "dp_vista_depth", "dda_argus", "dda_none")
+"""Row order of the study's tables (others follow, sorted)."""
+
+METHOD_LABELS = {
+    "dp_argus": "DP + ARGUS (canonical view)",
+    "dp_none": "DP (raw cameras)",
+    "dp_kyc": "DP + KYC (Plücker rays)",
+    "dp_vista_depth": "DP + vista_depth (oracle-depth view augmentation)",
+    "dda_argus": "3D Diffuser Actor on ARGUS's cloud",
+    "dda_none": "3D Diffuser Actor on sensor depth",
+}
+
+
+def cell_path(results_dir: str | Path, task: str, regime: str, method: str, seed: int) -> Path:
+    """Where the study keeps one cell's evaluation: ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``."""
+    for name, v in (("task", task), ("regime", regime), ("method", method)):
+        if not v or "/" in str(v) or str(v).startswith("."):
+            raise ValueError(f"{name} must be a plain name (no '/'); got {v!r}")
+    if int(seed) < 0:
+        raise ValueError(f"seed must be >= 0; got {seed}")
+    return Path(results_dir) / str(task) / str(regime) / str(method) / f"seed{int(seed)}.json"
+
+
+@dataclass(frozen=True)
+class Cell:
+    task: str
+    regime: str
+    method: str
+    seed: int
+    path: Path
+    result: EvalResult
+
+
+def load_cells(results_dir: str | Path) -> list[Cell]:
+    """Every cell file under ``results_dir`` (layout of :func:`cell_path`); other files are ignored."""
+    root = Path(results_dir)
+    if not root.is_dir():
+        raise ValueError(f"results_dir must be a directory of study results; got {str(root)!r}")
+    cells = []
+    for p in sorted(root.glob("*/*/*/seed*.json")):
+        m = _SEED_FILE.match(p.name)
+        if m is None:
+            continue
+        method, regime, task = p.parent.name, p.parent.parent.name, p.parent.parent.parent.name
+        cells.append(Cell(task, regime, method, int(m.group(1)), p, EvalResult.load(p)))
+    return cells
+
+
+def _method_key(m: str) -> tuple[int, str]:
+    return (METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER), m)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One method in one (task, regime): success rates (%) per region, averaged over its seeds."""
+
+    method: str
+    seeds: tuple[int, ...]
+    rates: dict[str, float]           # region -> mean over seeds (%)
+    seed_se: dict[str, float]         # region -> s.e. over seeds (%), or the binomial s.e. with one seed
+    mean: float                       # mean over the five regions (%)
+    mean_se: float                    # s.e. of that mean over the regions (%)
+    episodes: int                     # layouts per region per seed
+    train_minutes: float | None
+    steps: int | None
+
+
+def _rows(cells: Sequence[Cell]) -> list[Row]:
+    by_method: dict[str, list[Cell]] = {}
+    for c in cells:
+        by_method.setdefault(c.method, []).append(c)
+    rows = []
+    for m in sorted(by_method, key=_method_key):
+        cs = sorted(by_method[m], key=lambda c: c.seed)
+        regions = [r for r in ("fixed", *REGIONS) if all(r in c.result.successes for c in cs)]
+        rates, se = {}, {}
+        for r in regions:
+            per_seed = np.array([c.result.rates()[r] for c in cs])
+            rates[r] = float(per_seed.mean())
+            if len(cs) > 1:
+                se[r] = float(per_seed.std(ddof=1) / math.sqrt(len(cs)))
+            else:  # one seed: the binomial standard error of the rate over its layouts
+                n, p = cs[0].result.episodes_per_region, per_seed[0] / 100
+                se[r] = float(100 * math.sqrt(p * (1 - p) / n))
+        five = np.array([rates[r] for r in REGIONS if r in rates])
+        mins = [c.result.timing.get("train_seconds") for c in cs]
+        steps = {c.result.timing.get("step") for c in cs}
+        rows.append(Row(
+            m, tuple(c.seed for c in cs), rates, se, float(five.mean()) if len(five) else float("nan"),
+            float(five.std(ddof=1) / math.sqrt(len(five))) if len(five) > 1 else 0.0,
+            int(cs[0].result.episodes_per_region),
+            float(np.mean(mins)) / 60 if all(v is not None for v in mins) else None,
+            steps.pop() if len(steps) == 1 else None,
+        ))
+    return rows
+
+
+def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
+    """``docs/results.md``: one table per (task, regime), the paper's layout, from the cell files."""
+    if not cells:
+        raise ValueError("cells must hold at least one study result; got none (run python -m policies.study)")
+    lines = ["# Results: the viewpoint study", "",
+             "Generated by `python -m argus.bench.report study` from the files under `results/<task>/<regime>/<method>/`; "
+             "do not edit by hand. Successes out of the layouts per region, averaged over the seeds listed; the mean is "
+             "over the five regions (a)-(e) with its standard error over regions; `training cameras` is the fixed "
+             "regime's own camera pair (a diagnostic, not in the mean). Protocol: `docs/cpu_recipe.md`.", ""]
+    if chart:
+        lines += [f"![success per region]({chart})", ""]
+    for task in sorted({c.task for c in cells}):
+        for regime in sorted({c.regime for c in cells if c.task == task}):
+            sub = [c for c in cells if c.task == task and c.regime == regime]
+            rows = _rows(sub)
+            lines += [f"## {task}, {regime} regime", ""]
+            has_fixed = any("fixed" in r.rates for r in rows)
+            head = "| method | seeds | " + ("training cameras | " if has_fixed else "") + \
+                " | ".join(f"({r})" for r in REGIONS) + " | mean ± s.e. (%) | training |"
+            lines += [head, "|---|---|" + ("---:|" if has_fixed else "") + "---:|" * len(REGIONS) + "---:|---:|"]
+            for r in rows:
+                k = r.episodes
+                fmt = (lambda reg: f"{r.rates[reg] * k / 100:.1f}/{k}" if reg in r.rates else "–")  # noqa: E731
+                cells_txt = ([fmt("fixed")] if has_fixed else []) + [fmt(reg) for reg in REGIONS]
+                train = []
+                if r.steps is not None:
+                    train.append(f"{r.steps} steps")
+                if r.train_minutes is not None:
+                    train.append(f"{r.train_minutes:.0f} min")
+                lines.append(f"| {METHOD_LABELS.get(r.method, r.method)} | {','.join(map(str, r.seeds))} | "
+                             + " | ".join(cells_txt) + f" | {r.mean:.0f} ± {r.mean_se:.0f} | {', '.join(train) or '–'} |")
+            lines.append("")
+    lines += ["## Files", ""]
+    for c in cells:
+        t = c.result.timing or {}
+        bits = [b for b in (t.get("machine"), f"commit {str(t['commit'])[:10]}" if t.get("commit") else None,
+                            f"config {t['config_hash']}" if t.get("config_hash") else None) if b]
+        lines.append(f"- `{c.path.as_posix()}`" + (f": {', '.join(bits)}" if bits else ""))
+    return "\n".join(lines) + "\n"
+
+
+def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
+    """Bar chart: success per region (a)-(e) and the mean, one bar per method, one panel per (task, regime)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = sorted({(c.task, c.regime) for c in cells})
+    if not panels:
+        raise ValueError("cells must hold at least one study result; got none")
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 3.6), squeeze=False)
+    groups = [*REGIONS, "mean"]
+    for ax, (task, regime) in zip(axes[0], panels):
+        rows = _rows([c for c in cells if (c.task, c.regime) == (task, regime)])
+        w = 0.8 / max(len(rows), 1)
+        for i, r in enumerate(rows):
+            vals = [r.rates.get(g, np.nan) for g in REGIONS] + [r.mean]
+            errs = [r.seed_se.get(g, 0.0) for g in REGIONS] + [r.mean_se]
+            x = np.arange(len(groups)) + (i - (len(rows) - 1) / 2) * w
+            ax.bar(x, vals, w, yerr=errs, capsize=2, label=METHOD_LABELS.get(r.method, r.method))
+        ax.set_xticks(np.arange(len(groups)), [f"({g})" if g != "mean" else "mean" for g in groups])
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("success (%)")
+        ax.set_title(f"{task}, {regime} regime")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+README_START, README_END = "<!-- study:start (python -m argus.bench.report study) -->", "<!-- study:end -->"
+
+
+def headline_markdown(cells: Sequence[Cell], details: str = "docs/results.md") -> str:
+    """The README's table: mean success over the five regions (+- s.e.), methods x (task, regime)."""
+    cols = sorted({(c.task, c.regime) for c in cells})
+    by = {col: {r.method: r for r in _rows([c for c in cells if (c.task, c.regime) == col])} for col in cols}
+    methods = sorted({m for rows in by.values() for m in rows}, key=_method_key)
+    lines = ["| method | " + " | ".join(f"{t}, {g}" for t, g in cols) + " |", "|---|" + "---:|" * len(cols)]
+    for m in methods:
+        vals = [f"{by[col][m].mean:.0f} ± {by[col][m].mean_se:.0f} % ({len(by[col][m].seeds)} seed{'s' * (len(by[col][m].seeds) > 1)})"
+                if m in by[col] else "–" for col in cols]
+        lines.append(f"| {METHOD_LABELS.get(m, m)} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + f"\n\nMean success over the five camera regions (a)-(e), 10 layouts each; per region: [{details}]({details})."
+
+
+def study_report(results_dir: str | Path = "results", out: str | Path = "docs/results.md",
+                 readme: str | Path | None = None) -> tuple[Path, Path]:
+    """Write ``out`` (markdown) and ``<out stem>.png`` (the chart) from the cell files in ``results_dir``;
+    with ``readme``, also replace its block between :data:`README_START` and :data:`README_END`."""
+    cells = load_cells(results_dir)
+    if not cells:
+        raise ValueError(f"results_dir {str(results_dir)!r} holds no cell files <task>/<regime>/<method>/seed<S>.json")
+    out = Path(out)
+    png = study_figure(cells, out.with_suffix(".png"))
+    out.write_text(study_markdown(cells, chart=png.name))
+    if readme is not None:
+        text = Path(readme).read_text()
+        if README_START not in text or README_END not in text:
+            raise ValueError(f"readme {str(readme)!r} must hold the markers {README_START!r} and {README_END!r}")
+        head, rest = text.split(README_START, 1)
+        _, tail = rest.split(README_END, 1)
+        block = f"{README_START}\n{headline_markdown(cells, out.as_posix())}\n\n![success per region]({png.as_posix()})\n{README_END}"
+        Path(readme).write_text(head + block + tail)
+    return out, png
 
 
 def report(paths: Sequence[str]) -> str:
@@ -38,9 +264,25 @@ def report(paths: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def _kv(args: Sequence[str], allowed: Mapping[str, str]) -> dict[str, str]:
+    out = dict(allowed)
+    for a in args:
+        k, sep, v = a.partition("=")
+        if not sep or k not in allowed:
+            raise ValueError(f"arguments must be key=value with key in {sorted(allowed)}; got {a!r}")
+        out[k] = v
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
     try:
-        print(report(list(sys.argv[1:] if argv is None else argv)))
+        if args and args[0] == "study":
+            kv = _kv(args[1:], {"results_dir": "results", "out": "docs/results.md", "readme": "README.md"})
+            md, png = study_report(kv["results_dir"], kv["out"], kv["readme"] or None)
+            print(f"wrote {md} and {png}")
+        else:
+            print(report(args))
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

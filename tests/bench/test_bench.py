@@ -501,6 +501,40 @@ def test_report_tables_come_from_results_files(tmp_path):
     assert main([str(tmp_path / "missing.json")]) == 2
 
 
+def test_study_report_averages_seeds_and_regions(tmp_path):
+    from argus.bench.evaluate import EvalResult
+    from argus.bench.report import cell_path, load_cells, main, study_markdown
+
+    full = {"fixed": 10, "a": 8, "b": 6, "c": 4, "d": 2, "e": 0}
+    for seed, shift in ((0, 0), (1, 2)):  # seed 1 succeeds in 2 more layouts per region (capped at 10)
+        succ = {r: min(10, v + shift) for r, v in full.items()}
+        r = EvalResult("pick_place", "dp_argus", 10, succ, timing={"step": 3500, "train_seconds": 1200.0, "commit": "abc123"})
+        cell_path(tmp_path, "pick_place", "fixed", "dp_argus", seed).parent.mkdir(parents=True, exist_ok=True)
+        cell_path(tmp_path, "pick_place", "fixed", "dp_argus", seed).write_text(r.to_json())
+    one = EvalResult("pick_place", "dp_none", 10, {"a": 5, "b": 0, "c": 0, "d": 0, "e": 0})
+    cell_path(tmp_path, "pick_place", "fixed", "dp_none", 0).parent.mkdir(parents=True)
+    cell_path(tmp_path, "pick_place", "fixed", "dp_none", 0).write_text(one.to_json())
+    (tmp_path / "pick_place" / "fixed" / "dp_none" / "notes.json").write_text("{}")  # not a cell file: ignored
+    cells = load_cells(tmp_path)
+    assert sorted((c.method, c.seed) for c in cells) == [("dp_argus", 0), ("dp_argus", 1), ("dp_none", 0)]
+    md = study_markdown(cells)
+    # region (a): (8 + 10) / 2 = 9.0; mean over (a)-(e) of seed-averaged rates: (90+70+50+30+10)/5 = 50
+    assert "| DP + ARGUS (canonical view) | 0,1 | 10.0/10 | 9.0/10 | 7.0/10 | 5.0/10 | 3.0/10 | 1.0/10 | 50 ± 14 | 3500 steps, 20 min |" in md
+    assert "| DP (raw cameras) | 0 | – | 5.0/10 | 0.0/10 | 0.0/10 | 0.0/10 | 0.0/10 | 10 ± 10 | – |" in md
+    assert md.index("DP + ARGUS") < md.index("DP (raw cameras)") and "commit abc123" in md
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n<!-- study:start (python -m argus.bench.report study) -->\nold\n<!-- study:end -->\ntail\n")
+    assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'docs' / 'results.md'}", f"readme={readme}"]) == 0
+    text = readme.read_text()
+    assert "old" not in text and text.endswith("<!-- study:end -->\ntail\n")
+    assert "| DP + ARGUS (canonical view) | 50 ± 14 % (2 seeds) |" in text and "| DP (raw cameras) | 10 ± 10 % (1 seed) |" in text
+    png = tmp_path / "docs" / "results.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "![success per region](results.png)" in (png.with_suffix(".md")).read_text()
+    assert main(["study", f"results_dir={tmp_path / 'nothing'}"]) == 2
+    with pytest.raises(ValueError, match="method must be a plain name"):
+        cell_path(tmp_path, "pick_place", "fixed", "../x", 0)
+
+
 def test_evaluation_seed_families_are_disjoint():
     """env.seed picks a family of layouts: validation (1) and report (0) never share a layout, nor with training."""
     from argus.bench.dataset import episode_seed

@@ -1,0 +1,175 @@
+"""The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
+
+    python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
+        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0] [jobs=1] [experiment=cpu] \
+        [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
+    python -m argus.bench.report study      # docs/results.md + chart from the cell files
+
+A cell is (task, regime, method, seed). Each runs ``train.py experiment=<experiment>`` with the
+method's overrides in ``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
+evaluates itself (``final_eval``: the training cameras and the five regions x 10 layouts, the
+reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``
+(:func:`argus.bench.report.cell_path`), the file the tables are made from; commit it.
+
+- A cell whose results file exists is skipped; a killed cell resumes exactly from its last
+  checkpoint (``resume=true``) the next time the study runs.
+- The datasets of the grid are generated first, one at a time, so parallel cells (``jobs=2`` on
+  two cores: one torch thread each) never race to write the same dataset.
+- The same grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
+  preprocess=none,argus,kyc,vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
+"""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from argus.bench.report import cell_path
+
+log = logging.getLogger("argus.study")
+
+METHODS: dict[str, tuple[str, ...]] = {
+    "dp_none": ("policy=dp", "preprocess=none"),
+    "dp_argus": ("policy=dp", "preprocess=argus"),
+    "dp_kyc": ("policy=dp", "preprocess=kyc"),
+    "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
+}
+"""Study methods -> train.py overrides (the method name is also the results directory and the table row)."""
+
+TRAIN_SCRIPT = Path(__file__).resolve().parents[1] / "train.py"
+
+
+@dataclass(frozen=True)
+class StudyCell:
+    task: str
+    regime: str
+    method: str
+    seed: int
+
+    def results_file(self, results_dir: str | Path) -> Path:
+        return cell_path(results_dir, self.task, self.regime, self.method, self.seed)
+
+    def run_dir(self, runs_dir: str | Path) -> Path:
+        return Path(runs_dir) / self.task / self.regime / self.method / f"seed{self.seed}"
+
+    def command(self, experiment: str, runs_dir: str | Path, results_dir: str | Path, extra: Sequence[str] = ()) -> list[str]:
+        run = self.run_dir(runs_dir)
+        resume = ["resume=true"] if (run / "checkpoints" / "last.pt").exists() else []
+        return [sys.executable, str(TRAIN_SCRIPT), f"experiment={experiment}", *METHODS[self.method],
+                f"dataset.task={self.task}", f"dataset.regime={self.regime}", f"seed={self.seed}", f"method={self.method}",
+                "final_eval.enabled=true", "final_eval.publish=true", f"paths.results_dir={results_dir}",
+                f"hydra.run.dir={run}", "progress=false", *resume, *extra]
+
+
+def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], seeds: Sequence[int]) -> list[StudyCell]:
+    """The cells, seed-major (all methods of seed 0 first: a partial study is a complete table)."""
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"methods must be among {sorted(METHODS)}; got {unknown}")
+    from argus.bench.cameras import REGIMES
+    from argus.bench.tasks import TASKS
+
+    for name, vals, ok in (("tasks", tasks, TASKS), ("regimes", regimes, REGIMES)):
+        bad = [v for v in vals if v not in ok]
+        if bad:
+            raise ValueError(f"{name} must be among {sorted(ok)}; got {bad}")
+    return [StudyCell(t, r, m, int(s)) for s in seeds for t in tasks for r in regimes for m in methods]
+
+
+def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequence[str] = ()) -> None:
+    """Generate each (task, regime) dataset of the grid that does not exist yet (as train.py would)."""
+    from hydra import compose, initialize_config_dir
+
+    from policies.build import open_dataset_meta
+    from policies.cache import config_dir
+
+    for task, regime in sorted({(c.task, c.regime) for c in cells}):
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+            cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={task}", f"dataset.regime={regime}",
+                                              *[o for o in extra if o.startswith(("dataset", "paths."))]])
+        open_dataset_meta(cfg.dataset)
+
+
+def run_study(cells: Sequence[StudyCell], experiment: str = "cpu", runs_dir: str | Path = "outputs/study",
+              results_dir: str | Path = "results", jobs: int = 1, extra: Sequence[str] = (), dry_run: bool = False) -> dict:
+    """Train + evaluate the cells whose results are missing; returns ``{"done", "skipped", "failed"}`` lists."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1; got {jobs}")
+    todo = [c for c in cells if not c.results_file(results_dir).exists()]
+    skipped = [c for c in cells if c not in todo]
+    for c in skipped:
+        log.info("skip %s (results exist: %s)", c, c.results_file(results_dir))
+    if dry_run:
+        for c in todo:
+            print(" ".join(c.command(experiment, runs_dir, results_dir, extra)))
+        return {"done": [], "skipped": skipped, "failed": [], "todo": todo}
+    if todo:
+        prepare_datasets(todo, experiment, extra)
+
+    def one(c: StudyCell) -> bool:
+        run = c.run_dir(runs_dir)
+        run.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        log.info("start %s in %s", c, run)
+        with open(run / "study.log", "a") as f:
+            rc = subprocess.run(c.command(experiment, runs_dir, results_dir, extra), stdout=f, stderr=subprocess.STDOUT).returncode
+        ok = rc == 0 and c.results_file(results_dir).exists()
+        log.info("%s %s after %.1f min (log: %s)", "done" if ok else f"FAILED (exit {rc})", c, (time.perf_counter() - t0) / 60,
+                 run / "study.log")
+        return ok
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        oks = list(pool.map(one, todo))
+    return {"done": [c for c, ok in zip(todo, oks) if ok], "skipped": skipped,
+            "failed": [c for c, ok in zip(todo, oks) if not ok], "todo": todo}
+
+
+def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
+    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(METHODS), "seeds": "0", "jobs": "1",
+           "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false"}
+    argv = list(argv)
+    extra: list[str] = []
+    if "--" in argv:
+        i = argv.index("--")
+        argv, extra = argv[:i], argv[i + 1:]
+    for a in argv:
+        k, sep, v = a.partition("=")
+        if not sep or k not in own:
+            raise ValueError(f"arguments must be key=value with key in {sorted(own)} (train.py overrides after --); got {a!r}")
+        own[k] = v
+    return own, extra
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
+    args = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in args):
+        print(__doc__)
+        return 0
+    try:
+        own, extra = _parse(args)
+        split = lambda s: [x for x in s.replace(" ", "").strip("[]").split(",") if x]  # noqa: E731
+        try:
+            seeds, jobs = [int(s) for s in split(own["seeds"])], int(own["jobs"])
+        except ValueError:
+            raise ValueError(f"seeds and jobs must be integers; got seeds={own['seeds']!r} jobs={own['jobs']!r}") from None
+        cells = grid(split(own["tasks"]), split(own["regimes"]), split(own["methods"]), seeds)
+        out = run_study(cells, own["experiment"], own["runs_dir"], own["results_dir"], jobs, extra,
+                        own["dry_run"].lower() in ("1", "true", "yes"))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"{len(out['done'])} cell(s) done, {len(out['skipped'])} skipped (results exist), {len(out['failed'])} failed")
+    for c in out["failed"]:
+        print(f"  failed: {c} (log: {c.run_dir(own['runs_dir']) / 'study.log'})")
+    return 1 if out["failed"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,46 @@
+"""The study runner: a cell trains, evaluates itself into its results file, is skipped once done,
+and a cell killed after training resumes into its evaluation without training again."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from policies.study import StudyCell, grid, main, run_study
+
+
+def test_grid_order_and_bad_names():
+    cells = grid(["pick_place"], ["fixed", "diverse"], ["dp_none", "dp_argus"], [0, 1])
+    assert len(cells) == 8 and cells[0] == StudyCell("pick_place", "fixed", "dp_none", 0)
+    assert {c.seed for c in cells[:4]} == {0}  # seed-major: a partial study is a complete table
+    with pytest.raises(ValueError, match="methods must be among"):
+        grid(["pick_place"], ["fixed"], ["dp_foo"], [0])
+    with pytest.raises(ValueError, match="regimes must be among"):
+        grid(["pick_place"], ["sideways"], ["dp_none"], [0])
+    assert main(["seeds=x"]) == 2 and main(["colour=red"]) == 2
+
+
+def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    extra = ["dataset=bench", f"dataset.root={bench_dataset_root}", "env=bench", "steps=2", "save_freq=1",
+             "dataset.canonical.image_size=[32,32]", "final_eval.regions=[a]", "final_eval.episodes_per_region=1",
+             "env.max_steps=3", "device=cpu"]
+    cells = grid(["pick_place"], ["fixed"], ["dp_none"], [0])
+    out = run_study(cells, "smoke", runs, results, extra=extra)
+    assert len(out["done"]) == 1 and not out["failed"], (runs / "pick_place/fixed/dp_none/seed0/study.log").read_text()[-3000:]
+    f = results / "pick_place" / "fixed" / "dp_none" / "seed0.json"
+    res = json.loads(f.read_text())
+    assert res["method"] == "dp_none" and set(res["successes"]) == {"a"} and res["timing"]["step"] == 2
+    assert len(res["timing"]["config_hash"]) == 16 and res["timing"]["train_dataset"]["regime"] == "fixed"
+    # done: skipped, nothing launched
+    again = run_study(cells, "smoke", runs, results, extra=extra)
+    assert again["skipped"] == cells and not again["todo"]
+    # killed after its last checkpoint, before the results file: resumes into the evaluation only
+    metrics = (runs / "pick_place/fixed/dp_none/seed0/metrics.jsonl").read_text()
+    f.unlink()
+    assert "resume=true" in cells[0].command("smoke", runs, results, extra)
+    out = run_study(cells, "smoke", runs, results, extra=extra)
+    assert len(out["done"]) == 1 and f.exists()
+    assert (runs / "pick_place/fixed/dp_none/seed0/metrics.jsonl").read_text() == metrics  # no step trained twice
+    assert json.loads(f.read_text())["successes"] == res["successes"]
