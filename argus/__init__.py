@@ -10,7 +10,7 @@ Pipeline (one differentiable ``nn.Module``, :class:`ARGUS`):
 
 from argus import align, geometry, reconstruction, render
 from argus.camera import CanonicalCamera
-from argus.layer import ARGUS, ARGUSOutput
+from argus.layer import ARGUS, ARGUSOutput, FeatureEncoder
 
-__all__ = ["ARGUS", "ARGUSOutput", "CanonicalCamera", "align", "geometry", "reconstruction", "render"]
+__all__ = ["ARGUS", "ARGUSOutput", "CanonicalCamera", "FeatureEncoder", "align", "geometry", "reconstruction", "render"]
 __version__ = "0.1.0"

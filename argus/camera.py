@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -67,6 +68,9 @@ class CanonicalCamera(nn.Module):
     The pose is ``T_world_cam = T_base @ exp(delta)`` and the focal lengths ``f_base * exp(log_f)``;
     ``delta`` (axis-angle + translation, 6 numbers) and ``log_f`` (2 numbers) start at zero and are
     ``nn.Parameter`` when ``learnable=True``, so gradients from the renderer reach the camera.
+    A learned camera stays near its base: each rotation component is bounded by ``max_rotation_deg``,
+    each translation component by ``max_translation_m`` and the focal scale to ``[1/max_focal_scale,
+    max_focal_scale]`` (a smooth ``m * tanh(x / m)``, the identity to first order at the start).
 
     Orthographic cameras store pixels per metre in ``fx, fy`` (u = fx x + cx), as in RVT's
     virtual views; their depth is z along the optical axis like the perspective ones.
@@ -77,6 +81,8 @@ class CanonicalCamera(nn.Module):
         image_size: ``(H, W)`` of the rendered canonical image.
         orthographic: projection model.
         learnable: make pose and focal length trainable.
+        max_rotation_deg, max_translation_m, max_focal_scale: the learned camera's limits (the
+            constructors ``look_at``, ``fit``, ... pass them through as keyword arguments).
     """
 
     def __init__(
@@ -86,8 +92,16 @@ class CanonicalCamera(nn.Module):
         image_size: tuple[int, int],
         orthographic: bool = False,
         learnable: bool = False,
+        max_rotation_deg: float = 15.0,
+        max_translation_m: float = 0.10,
+        max_focal_scale: float = 1.25,
     ) -> None:
         super().__init__()
+        for name, v, lo in (("max_rotation_deg", max_rotation_deg, 0.0), ("max_translation_m", max_translation_m, 0.0),
+                            ("max_focal_scale", max_focal_scale, 1.0)):
+            if not (math.isfinite(float(v)) and float(v) > lo):
+                raise ValueError(f"{name} must be a finite number > {lo}; got {v}")
+        self.limits = (math.radians(float(max_rotation_deg)), float(max_translation_m), math.log(float(max_focal_scale)))
         self.image_size = check_image_size(image_size)
         T_world_cam = torch.as_tensor(T_world_cam, dtype=torch.float32)
         K = torch.as_tensor(K, dtype=torch.float32)
@@ -114,13 +128,14 @@ class CanonicalCamera(nn.Module):
         fov_deg: float = 60.0,
         image_size: tuple[int, int] = (224, 224),
         learnable: bool = False,
+        **limits: float,
     ) -> CanonicalCamera:
         """Perspective camera at ``eye`` looking at ``target``; ``fov_deg`` is the vertical field of view."""
         h, w = check_image_size(image_size)
         if not 0.0 < float(fov_deg) < 180.0:
             raise ValueError(f"fov_deg must be in (0, 180) degrees; got {fov_deg}")
         T = cls._pose(eye, target, up)
-        return cls(T, intrinsics_from_fov(fov_deg, (h, w)), (h, w), orthographic=False, learnable=learnable)
+        return cls(T, intrinsics_from_fov(fov_deg, (h, w)), (h, w), orthographic=False, learnable=learnable, **limits)
 
     @classmethod
     def orthographic_look_at(
@@ -131,6 +146,7 @@ class CanonicalCamera(nn.Module):
         extent: float | tuple[float, float] = 1.0,
         image_size: tuple[int, int] = (224, 224),
         learnable: bool = False,
+        **limits: float,
     ) -> CanonicalCamera:
         """Orthographic camera; ``extent`` is the (height, width) in metres the image covers
         (one number: the height, with square pixels)."""
@@ -140,7 +156,7 @@ class CanonicalCamera(nn.Module):
             raise ValueError(f"extent must be a positive height or (height, width) in metres; got {extent!r}")
         T = cls._pose(eye, target, up)
         K = torch.tensor([[w / ext[1], 0.0, w / 2], [0.0, h / ext[0], h / 2], [0.0, 0.0, 1.0]])
-        return cls(T, K, (h, w), orthographic=True, learnable=learnable)
+        return cls(T, K, (h, w), orthographic=True, learnable=learnable, **limits)
 
     @classmethod
     def fit(
@@ -152,6 +168,7 @@ class CanonicalCamera(nn.Module):
         margin: float = 0.05,
         distance: float | None = None,
         learnable: bool = False,
+        **limits: float,
     ) -> CanonicalCamera:
         """Perspective camera that frames a world box: its 8 corners fill the image up to ``margin``.
 
@@ -212,7 +229,7 @@ class CanonicalCamera(nn.Module):
         T[:3, 3] = centre + D * d
         cx, cy = w / 2 - f * float(sx.mean()), h / 2 - f * float(sy.mean())
         K = torch.tensor([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
-        return cls(T.float(), K, (h, w), orthographic=False, learnable=learnable)
+        return cls(T.float(), K, (h, w), orthographic=False, learnable=learnable, **limits)
 
     @classmethod
     def orthographic_fit(
@@ -222,6 +239,7 @@ class CanonicalCamera(nn.Module):
         image_size: tuple[int, int] = (224, 224),
         margin: float = 0.05,
         learnable: bool = False,
+        **limits: float,
     ) -> CanonicalCamera:
         """Orthographic twin of :meth:`fit`: square pixels, the box's projection centred and touching
         the margin in the binding axis; the eye sits one box diagonal in front of the box."""
@@ -234,7 +252,7 @@ class CanonicalCamera(nn.Module):
         ppm = min((1 - 2 * m) * w / float(hi[0] - lo[0]), (1 - 2 * m) * h / float(hi[1] - lo[1]))
         mid = (lo + hi) / 2
         K = torch.tensor([[ppm, 0.0, w / 2 - ppm * float(mid[0])], [0.0, ppm, h / 2 - ppm * float(mid[1])], [0.0, 0.0, 1.0]])
-        return cls(T.float(), K, (h, w), orthographic=True, learnable=learnable)
+        return cls(T.float(), K, (h, w), orthographic=True, learnable=learnable, **limits)
 
     @staticmethod
     def _up_for(d: Tensor) -> tuple[float, float, float]:
@@ -251,13 +269,15 @@ class CanonicalCamera(nn.Module):
     @property
     def T_world_cam(self) -> Tensor:
         """``[4, 4]`` camera-to-world pose (OpenCV axes)."""
-        return self.T_base @ pose_from_axis_angle(self.delta[:3], self.delta[3:])
+        r, t, _ = self.limits
+        return self.T_base @ pose_from_axis_angle(r * torch.tanh(self.delta[:3] / r), t * torch.tanh(self.delta[3:] / t))
 
     @property
     def K(self) -> Tensor:
         """``[3, 3]`` intrinsics for ``image_size``."""
         # Right-multiplying by diag(f_x, f_y, 1) scales the focal lengths and keeps the principal point.
-        return self.K_base @ torch.diag(torch.cat([self.log_f.exp(), self.log_f.new_ones(1)]))
+        lf = self.limits[2] * torch.tanh(self.log_f / self.limits[2])
+        return self.K_base @ torch.diag(torch.cat([lf.exp(), lf.new_ones(1)]))
 
     def batch(self, B: int) -> tuple[Tensor, Tensor]:
         """``K [B, 3, 3]`` and ``T_world_cam [B, 4, 4]`` for a batch of size ``B``."""

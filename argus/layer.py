@@ -16,7 +16,30 @@ from argus.geometry import pixel_rays
 from argus.reconstruction.base import Reconstruction
 from argus.render import DEFAULT_RADIUS_PX, DEFAULT_TEMPERATURE, splat
 
-__all__ = ["ARGUS", "ARGUSOutput", "validate_views"]
+__all__ = ["ARGUS", "ARGUSOutput", "FeatureEncoder", "validate_views"]
+
+
+class FeatureEncoder(nn.Module):
+    """A small per-view image encoder for :class:`ARGUS`'s ``feature_encoder``: ``[N, 3, H, W] -> [N, C, H, W]``.
+
+    Three 3x3 convolutions (GroupNorm, SiLU), full resolution, so every reconstructed point gets the
+    features of its own pixel; trained by the downstream loss through the renderer.
+    """
+
+    def __init__(self, channels: int, hidden: int = 32) -> None:
+        super().__init__()
+        if int(channels) < 1 or int(hidden) < 1:
+            raise ValueError(f"channels and hidden must be >= 1; got channels={channels}, hidden={hidden}")
+        groups = max(1, min(8, hidden // 4))
+        self.channels = int(channels)
+        self.net = nn.Sequential(
+            nn.Conv2d(3, hidden, 3, padding=1), nn.GroupNorm(groups, hidden), nn.SiLU(),
+            nn.Conv2d(hidden, hidden, 3, padding=1), nn.GroupNorm(groups, hidden), nn.SiLU(),
+            nn.Conv2d(hidden, int(channels), 3, padding=1),
+        )
+
+    def forward(self, images: Tensor) -> Tensor:
+        return self.net(images * 2 - 1)
 
 
 @dataclass

@@ -102,7 +102,9 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
             dataset = InMemoryFrames(plain, dts)
     if dataset is None:
         dataset = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), delta_timestamps=dts, **kwargs)
-    if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess):
+    if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess) and preprocess.trainable:
+        log.info("precompute_views skipped: the ARGUS layer trains (features / learnable camera), so it renders online")
+    elif cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess):
         from policies.data import InMemoryFrames, precompute_views
 
         if not isinstance(dataset, InMemoryFrames):

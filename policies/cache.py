@@ -119,6 +119,9 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     pre = instantiate(cfg.preprocess)
     if not isinstance(pre, ArgusPreprocess):
         raise ValueError("the canonical-view cache needs preprocess=argus")
+    if pre.trainable:
+        raise ValueError("the canonical-view cache needs a frozen layer; preprocess.features > 0 or canonical.learnable=true "
+                         "train it (they render online: cache.enabled=false)")
     pre.check_features(meta.features, dataset=f"dataset {cfg.dataset.root}")
     pre = pre.to(dev).eval()
     src = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root))

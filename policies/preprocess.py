@@ -4,7 +4,7 @@ A preprocessor turns the raw multi-camera streams of a ``[B, T, ...]`` batch int
 a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels):
 
 - :class:`NonePreprocess`: the raw camera images, one view per camera (classical DP).
-- :class:`ArgusPreprocess`: the ARGUS canonical render, one view (C = 3, or 4 with the mask).
+- :class:`ArgusPreprocess`: the ARGUS canonical render, one view (C = 3, + learned features, + the mask).
 - :class:`KYCPreprocess`: KYC (Jiang et al. 2025): each raw image with its per-pixel Plücker ray
   map (direction, moment; robot base frame) concatenated, C = 9.
 - :class:`VistaDepthPreprocess` (``vista_depth``): VISTA-style (Tian et al. 2024) novel-view
@@ -126,11 +126,18 @@ class KYCPreprocess(Preprocess):
 class ArgusPreprocess(Preprocess):
     """The ARGUS canonical view: all cameras fused into one render from the canonical camera.
 
+    The reconstruction is always frozen. The rest of the layer trains end to end with the policy
+    when it has parameters: ``features=C`` adds an :class:`argus.FeatureEncoder` whose per-pixel
+    features are splatted beside RGB (the view then has 3 + C channels), and a canonical camera
+    built with ``learnable=True`` moves its pose and focal length (within its limits). A trainable
+    layer renders online at every step (its views are not a fixed function of the frame).
+
     Args:
         layer: an ``argus.ARGUS`` layer (reconstruction backend + canonical camera).
         cameras: dataset camera names fed to the layer, in order.
         use_depth: pass sensor depth to the layer (default: whatever its reconstruction needs).
-        append_mask: add the coverage mask as a 4th channel.
+        append_mask: add the coverage mask as a channel.
+        features: channels of a learned feature encoder splatted beside RGB (0: none).
     """
 
     name = "argus"
@@ -138,20 +145,38 @@ class ArgusPreprocess(Preprocess):
     separate_encoders = False
     default_crop_ratio = 0.9  # a small shift only: the canonical camera frames the workspace with a margin for it
 
-    def __init__(self, layer: nn.Module, cameras: Sequence[str], use_depth: bool | None = None, append_mask: bool = False) -> None:
+    def __init__(self, layer: nn.Module, cameras: Sequence[str], use_depth: bool | None = None, append_mask: bool = False,
+                 features: int = 0) -> None:
         super().__init__(cameras)
+        if int(features) < 0:
+            raise ValueError(f"features must be >= 0 (channels of the learned feature encoder, 0 = none); got {features}")
         self.layer = layer
         rec = getattr(layer, "reconstruction", None)
         self.use_depth = bool(getattr(rec, "needs_depth", False)) if use_depth is None else bool(use_depth)
         self.requires_depth = self.use_depth
         self.append_mask = bool(append_mask)
-        for p in self.layer.parameters():
-            p.requires_grad_(False)
+        if int(features) > 0:
+            from argus.layer import FeatureEncoder
+
+            if getattr(layer, "feature_encoder", None) is not None:
+                raise ValueError("features must be 0 when the layer already has a feature_encoder; got both")
+            layer.feature_encoder = FeatureEncoder(int(features))
+        enc = getattr(layer, "feature_encoder", None)
+        self.features = int(getattr(enc, "channels", 0)) if enc is not None else 0
+        if rec is not None:
+            rec.requires_grad_(False)
+
+    @property
+    def trainable(self) -> bool:
+        """True when the layer has parameters the policy loss trains (feature encoder, learnable camera)."""
+        return any(p.requires_grad for p in self.layer.parameters())
 
     def train(self, mode: bool = True) -> ArgusPreprocess:
-        # The layer is frozen; keep it in eval mode (no dropout/BN updates) whatever the policy does.
+        # The reconstruction stays in eval mode whatever the policy does (it also enforces this itself).
         super().train(mode)
-        self.layer.eval()
+        rec = getattr(self.layer, "reconstruction", None)
+        if rec is not None:
+            rec.eval()
         return self
 
     def canonical_size(self) -> tuple[int, int]:
@@ -162,7 +187,7 @@ class ArgusPreprocess(Preprocess):
         return tuple(int(s) for s in size)  # type: ignore[return-value]
 
     def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
-        return {"canonical": (4 if self.append_mask else 3, *self.canonical_size())}
+        return {"canonical": (3 + self.features + int(self.append_mask), *self.canonical_size())}
 
     def run_layer(self, batch: Mapping[str, Tensor]):
         """The layer's output for every (b, t): fields ``[B*T, ...]``; also returns (B, T)."""
@@ -170,7 +195,7 @@ class ArgusPreprocess(Preprocess):
         img = v["images"]
         B, T, V = img.shape[:3]
         flat = lambda x: None if x is None else x.flatten(0, 1)  # noqa: E731
-        with torch.no_grad():
+        with torch.set_grad_enabled(torch.is_grad_enabled() and self.trainable):
             out = self.layer(flat(img), flat(v["K"]), flat(v["T_world_cam"]), depth=flat(v["depth"]))
         return out, B, T
 
@@ -193,7 +218,7 @@ class ArgusPreprocess(Preprocess):
         if PRECOMPUTED_VIEWS in batch:  # training on views rendered once (policies.data.precompute_views)
             return {"views": batch[PRECOMPUTED_VIEWS][:, :, None]}
         out, B, T = self.run_layer(batch)
-        x = out.image
+        x = out.image if out.features is None else torch.cat([out.image, out.features], dim=1)
         if self.append_mask:
             x = torch.cat([x, out.mask.to(x.dtype)], dim=1)
         return {"views": x.reshape(B, T, 1, *x.shape[1:])}

@@ -1,7 +1,7 @@
 """The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
 
     python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
-        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0] [jobs=1] [experiment=cpu] \
+        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_argus_features, dp_argus_learned_camera) [jobs=1] [experiment=cpu] \
         [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
     python -m argus.bench.report study      # docs/results.md + chart from the cell files
 
@@ -39,8 +39,13 @@ METHODS: dict[str, tuple[str, ...]] = {
     "dp_argus": ("policy=dp", "preprocess=argus"),
     "dp_kyc": ("policy=dp", "preprocess=kyc"),
     "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
+    # end to end through the layer (render online at every step: several times the cost of dp_argus on a CPU)
+    "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),
+    "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
 }
 """Study methods -> train.py overrides (the method name is also the results directory and the table row)."""
+
+DEFAULT_METHODS = ("dp_none", "dp_argus", "dp_kyc", "dp_vista_depth")
 
 TRAIN_SCRIPT = Path(__file__).resolve().parents[1] / "train.py"
 
@@ -131,7 +136,7 @@ def run_study(cells: Sequence[StudyCell], experiment: str = "cpu", runs_dir: str
 
 
 def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
-    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(METHODS), "seeds": "0", "jobs": "1",
+    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(DEFAULT_METHODS), "seeds": "0", "jobs": "1",
            "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false"}
     argv = list(argv)
     extra: list[str] = []

@@ -32,11 +32,14 @@ __all__ = ["Cell", "cell_path", "headline_markdown", "load_cells", "report", "st
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 
-METHOD_ORDER = ("dp_argus", "dp_none", "dp_kyc", "dp_vista_depth", "dda_argus", "dda_none")
+METHOD_ORDER = ("dp_argus", "dp_argus_features", "dp_argus_learned_camera", "dp_none", "dp_kyc", "dp_vista_depth",
+                "dda_argus", "dda_none")
 """Row order of the study's tables (others follow, sorted)."""
 
 METHOD_LABELS = {
     "dp_argus": "DP + ARGUS (canonical view)",
+    "dp_argus_features": "DP + ARGUS + learned features (end to end)",
+    "dp_argus_learned_camera": "DP + ARGUS, learned canonical camera",
     "dp_none": "DP (raw cameras)",
     "dp_kyc": "DP + KYC (Plücker rays)",
     "dp_vista_depth": "DP + vista_depth (oracle-depth view augmentation)",

@@ -5,3 +5,4 @@ direction: ${dataset.canonical.direction}
 image_size: ${dataset.canonical.image_size}
 fov_deg: ${dataset.canonical.fov_deg}
 margin: ${dataset.canonical.margin}
+learnable: false              # true: the policy loss moves the pose and focal length (within CanonicalCamera's limits)

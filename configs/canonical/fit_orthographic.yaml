@@ -4,3 +4,4 @@ workspace: ${dataset.canonical.box}
 direction: ${dataset.canonical.direction}
 image_size: ${dataset.canonical.image_size}
 margin: ${dataset.canonical.margin}
+learnable: false              # true: the policy loss moves the pose and focal length (within CanonicalCamera's limits)

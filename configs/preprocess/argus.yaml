@@ -3,6 +3,7 @@ _target_: policies.preprocess.ArgusPreprocess
 cameras: ${dataset.cameras}
 use_depth: null                 # null: whatever the reconstruction needs
 append_mask: false
+features: 0                     # >0: a learned FeatureEncoder's C channels splatted beside RGB, trained by the policy loss
 layer:
   _target_: argus.ARGUS
   reconstruction: ${reconstruction}

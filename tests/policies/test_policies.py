@@ -256,3 +256,53 @@ def test_precomputed_views_equal_the_online_render(synthetic_data_dir, tmp_path)
         torch.testing.assert_close(a["action"], b["action"])
     out = train(smoke(synthetic_data_dir, tmp_path / "run", "preprocess=argus", "precompute_views=true", "steps=3"))
     assert len(out["losses"]) == 3
+
+
+def test_dp_loss_trains_the_layer_end_to_end(synthetic_data_dir, tmp_path):
+    """preprocess.features + canonical.learnable: the DP loss's gradient reaches the feature encoder
+    and the canonical camera through the renderer; both are saved and reloaded; precompute is skipped."""
+    from policies.checkpoint import load_checkpoint
+    from policies.evaluation import load_policy
+    from policies.preprocess import PRECOMPUTED_VIEWS
+
+    b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=argus", "preprocess.features=4", "canonical.learnable=true",
+                    "precompute_views=true"))
+    policy, pre = b["policy"], b["preprocess"]
+    assert pre.trainable and PRECOMPUTED_VIEWS not in b["dataset"][0]  # renders online
+    assert pre.view_specs((32, 32))["canonical"][0] == 3 + 4
+    batch = torch.utils.data.default_collate([b["dataset"][i] for i in (0, 5, 21, 40)])
+    policy.train()
+    loss, _ = policy(batch)
+    loss.backward()
+    enc, cam = pre.layer.feature_encoder, pre.layer.canonical
+    assert all(p.grad is not None for p in enc.parameters()) and float(enc.net[0].weight.grad.abs().sum()) > 0
+    assert float(cam.delta.grad.abs().sum()) > 0 and float(cam.log_f.grad.abs().sum()) > 0
+    # a few steps move both, and the checkpoint keeps what they learned
+    out = train(smoke(synthetic_data_dir, tmp_path / "run", "preprocess=argus", "preprocess.features=4", "canonical.learnable=true",
+                      "steps=3", "ema.enabled=false"))
+    trained = out["policy"].preprocess.layer
+    assert float(trained.canonical.delta.detach().abs().sum()) > 0
+    ck = tmp_path / "run" / "checkpoints" / "last.pt"
+    state = load_checkpoint(ck)["model"]
+    assert any(k.startswith("preprocess.layer.feature_encoder.") for k in state) and "preprocess.layer.canonical.delta" in state
+    back, _ = load_policy(ck, use_ema=False)
+    torch.testing.assert_close(back.preprocess.layer.canonical.T_world_cam, trained.canonical.T_world_cam)
+    torch.testing.assert_close(back.preprocess.layer.feature_encoder.net[0].weight, trained.feature_encoder.net[0].weight)
+
+
+def test_learnable_camera_stays_within_its_limits():
+    from argus import CanonicalCamera
+
+    cam = CanonicalCamera.look_at((0.0, -1.0, 1.0), (0.0, 0.0, 0.0), fov_deg=60.0, image_size=(32, 32), learnable=True,
+                                  max_rotation_deg=10.0, max_translation_m=0.05, max_focal_scale=1.2)
+    T0, K0 = cam.T_world_cam.detach().clone(), cam.K.detach().clone()
+    with torch.no_grad():
+        cam.delta.fill_(100.0)
+        cam.log_f.fill_(100.0)
+    dR = T0[:3, :3].T @ cam.T_world_cam[:3, :3]
+    angle = torch.rad2deg(torch.arccos(((dR.trace() - 1) / 2).clamp(-1, 1)))
+    assert float(angle) <= 10.0 * 3**0.5 + 1e-3  # each axis-angle component within 10 degrees
+    assert float((cam.T_world_cam[:3, 3] - T0[:3, 3]).norm()) <= 0.05 * 3**0.5 + 0.1 * 2  # rotation also moves the eye
+    assert float(cam.K[0, 0] / K0[0, 0]) <= 1.2 + 1e-5
+    with pytest.raises(ValueError, match="max_focal_scale"):
+        CanonicalCamera.look_at((0.0, -1.0, 1.0), (0.0, 0.0, 0.0), fov_deg=60.0, image_size=(32, 32), max_focal_scale=0.5)
