@@ -24,6 +24,7 @@ progress: true
 resume: false                   # continue from <output_dir>/checkpoints/last.pt
 checkpoint_path: null           # or resume from this checkpoint file
 save_freq: 5000
+keep_freq: 0                    # >0: also keep checkpoints/step_<N>.pt (weights + EMA) every N steps, for learning curves
 log_freq: 50
 eval_freq: 0                    # closed-loop evaluation every N steps (needs env=bench)
 method: null                    # the run's name in results tables (null: task_name, e.g. dp_argus)

@@ -67,7 +67,7 @@ def atomic_write_text(text: str, path: str | Path) -> Path:
 
 # Where a run writes or how fast it goes, not what it learns: left out of config_hash.
 _VOLATILE = ("paths", "output_dir", "progress", "resume", "checkpoint_path", "logger", "num_workers", "device",
-             "torch_threads", "save_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "value_checks")
+             "torch_threads", "save_freq", "keep_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "value_checks")
 
 
 def config_hash(config: Mapping[str, Any]) -> str:

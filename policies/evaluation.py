@@ -118,6 +118,7 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
     meta = {"checkpoint": str(cfg["checkpoint"]), "step": int(ckpt["step"]), "train_seconds": ckpt.get("train_seconds"),
             "commit": ckpt.get("commit"), "eval_commit": code_version(),
+            "passes": (ckpt["samples_seen"] / ckpt["dataset_frames"]) if ckpt.get("dataset_frames") else None,
             "config_hash": ckpt.get("config_hash") or (config_hash(train_cfg) if train_cfg else None),
             "train_task": train_cfg.get("task_name"), "train_seed": train_cfg.get("seed"),
             "train_dataset": {k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},

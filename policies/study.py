@@ -3,7 +3,8 @@
     python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
         [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_argus_features, dp_argus_learned_camera) [jobs=1] [experiment=cpu] \
         [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
-    python -m argus.bench.report study      # docs/results.md + chart from the cell files
+    python -m policies.study curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
+    python -m argus.bench.report study      # docs/results.md + chart (+ learning curves) from the cell files
 
 A cell is (task, regime, method, seed). Each runs ``train.py experiment=<experiment>`` with the
 method's overrides in ``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
@@ -15,6 +16,9 @@ reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json
   checkpoint (``resume=true``) the next time the study runs.
 - The datasets of the grid are generated first, one at a time, so parallel cells (``jobs=2`` on
   two cores: one torch thread each) never race to write the same dataset.
+- ``experiment=cpu`` keeps a weights-only checkpoint every 500 steps (``keep_freq``); ``curves``
+  evaluates each in the five regions into ``<...>/<method>/curve/seed<S>_step<N>.json`` (success vs
+  dataset passes, the paper's efficiency plot).
 - The same grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
   preprocess=none,argus,kyc,vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
 """
@@ -135,6 +139,45 @@ def run_study(cells: Sequence[StudyCell], experiment: str = "cpu", runs_dir: str
             "failed": [c for c, ok in zip(todo, oks) if not ok], "todo": todo}
 
 
+CURVE_REGIONS = ("a", "b", "c", "d", "e")
+
+
+def curve_file(results_dir: str | Path, cell: StudyCell, step: int) -> Path:
+    """``<results_dir>/<task>/<regime>/<method>/curve/seed<S>_step<N>.json``: one point of a learning curve."""
+    return cell.results_file(results_dir).parent / "curve" / f"seed{cell.seed}_step{int(step):07d}.json"
+
+
+def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study", results_dir: str | Path = "results",
+               episodes_per_region: int = 10, jobs: int = 1, dry_run: bool = False) -> dict:
+    """Evaluate every kept checkpoint (``checkpoints/step_<N>.pt``, ``keep_freq``) of the cells' runs in the five
+    regions (reported seeds): the learning curves (success vs dataset passes). Existing points are skipped."""
+    todo = []
+    for c in cells:
+        for ck in sorted((c.run_dir(runs_dir) / "checkpoints").glob("step_*.pt")):
+            step = int(ck.stem.split("_")[1])
+            if not curve_file(results_dir, c, step).exists():
+                todo.append((c, step, ck))
+    eval_script = TRAIN_SCRIPT.with_name("eval.py")
+
+    def one(item: tuple[StudyCell, int, Path]) -> bool:
+        c, step, ck = item
+        dest = curve_file(results_dir, c, step)
+        cmd = [sys.executable, str(eval_script), f"checkpoint={ck}", f"env.regions=[{','.join(CURVE_REGIONS)}]",
+               f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"method={c.method}", f"results_file={dest}",
+               "env.videos_per_region=0", "progress=false", f"hydra.run.dir={c.run_dir(runs_dir) / 'eval_curve' / ck.stem}"]
+        if dry_run:
+            print(" ".join(cmd))
+            return True
+        with open(c.run_dir(runs_dir) / "curves.log", "a") as f:
+            rc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT).returncode
+        log.info("%s %s step %d", "done" if rc == 0 and dest.exists() else f"FAILED (exit {rc})", c, step)
+        return rc == 0 and dest.exists()
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        oks = list(pool.map(one, todo))
+    return {"done": [t for t, ok in zip(todo, oks) if ok], "failed": [t for t, ok in zip(todo, oks) if not ok]}
+
+
 def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
     own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(DEFAULT_METHODS), "seeds": "0", "jobs": "1",
            "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false"}
@@ -157,16 +200,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if any(a in ("-h", "--help") for a in args):
         print(__doc__)
         return 0
+    curves = bool(args) and args[0] == "curves"
     try:
-        own, extra = _parse(args)
+        own, extra = _parse(args[1:] if curves else args)
         split = lambda s: [x for x in s.replace(" ", "").strip("[]").split(",") if x]  # noqa: E731
         try:
             seeds, jobs = [int(s) for s in split(own["seeds"])], int(own["jobs"])
         except ValueError:
             raise ValueError(f"seeds and jobs must be integers; got seeds={own['seeds']!r} jobs={own['jobs']!r}") from None
         cells = grid(split(own["tasks"]), split(own["regimes"]), split(own["methods"]), seeds)
-        out = run_study(cells, own["experiment"], own["runs_dir"], own["results_dir"], jobs, extra,
-                        own["dry_run"].lower() in ("1", "true", "yes"))
+        dry = own["dry_run"].lower() in ("1", "true", "yes")
+        if curves:
+            cur = run_curves(cells, own["runs_dir"], own["results_dir"], jobs=jobs, dry_run=dry)
+            print(f"{len(cur['done'])} learning-curve point(s) evaluated, {len(cur['failed'])} failed")
+            return 1 if cur["failed"] else 0
+        out = run_study(cells, own["experiment"], own["runs_dir"], own["results_dir"], jobs, extra, dry)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -211,7 +211,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             persistent_workers=False)
         return ep, start, iter(dl)
 
-    def save(path: Path) -> None:
+    def save(path: Path, keep: Path | None = None) -> None:
         rngs = dist.all_gather(rng_state()) if dist.enabled else None  # a collective: every rank calls save()
         if dist.main:
             ck = {
@@ -221,10 +221,13 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 "config": OmegaConf.to_container(cfg, resolve=True), "run_id": getattr(logger, "run_id", None),
                 "train_seconds": train_seconds + time.perf_counter() - t0,  # wall time in the loop, over resumes
                 "commit": commit, "config_hash": config_hash(OmegaConf.to_container(cfg, resolve=True)),
+                "dataset_frames": len(dataset), "samples_seen": step * bs * dist.world_size,
             }
             if dist.enabled:
                 ck.update(world_size=dist.world_size, rng_per_rank=rngs)
             atomic_torch_save(ck, path)
+            if keep is not None:  # for evaluation only (learning curves): no optimizer / scheduler / RNG state
+                atomic_torch_save({k: v for k, v in ck.items() if k not in ("optimizer", "scheduler", "rng", "rng_per_rank")}, keep)
         dist.barrier()
 
     commit = (ckpt.get("commit") if resume_from is not None else None) or code_version()  # the code that began the run
@@ -275,8 +278,9 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 pbar.set_postfix(loss=f"{rec['loss']:.4f}", sps=f"{sps:.1f}")
                 if logger is not None:
                     logger.log({"train/loss": rec["loss"], "train/lr": rec["lr"], "train/samples_per_s": sps}, step)
-            if step % int(cfg.save_freq) == 0 or step == steps:
-                save(last)
+            kept = bool(cfg.get("keep_freq")) and step % int(cfg.keep_freq) == 0
+            if step % int(cfg.save_freq) == 0 or step == steps or kept:
+                save(last, ckpt_dir / f"step_{step:07d}.pt" if kept else None)
             if cfg.eval_freq and step % int(cfg.eval_freq) == 0 and cfg.get("env") is not None:
                 if dist.main:
                     from policies.evaluation import evaluate_during_training

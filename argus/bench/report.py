@@ -28,7 +28,7 @@ import numpy as np
 from argus.bench.cameras import REGIONS
 from argus.bench.evaluate import EvalResult, markdown_table
 
-__all__ = ["Cell", "cell_path", "headline_markdown", "load_cells", "report", "study_figure", "study_markdown", "study_report"]
+__all__ = ["Cell", "cell_path", "curves_figure", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "study_figure", "study_markdown", "study_report"]
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 
@@ -207,6 +207,83 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
     return out
 
 
+_CURVE_FILE = re.compile(r"^seed(\d+)_step(\d+)\.json$")
+
+
+def load_curves(results_dir: str | Path) -> dict[tuple[str, str, str], list[tuple[float, float, int]]]:
+    """Learning curves from ``<task>/<regime>/<method>/curve/seed<S>_step<N>.json``:
+    ``{(task, regime, method): [(dataset passes, mean success % over the regions, step), ...]}``, seeds averaged."""
+    pts: dict[tuple[str, str, str], dict[int, list[tuple[float, float]]]] = {}
+    for p in sorted(Path(results_dir).glob("*/*/*/curve/seed*_step*.json")):
+        m = _CURVE_FILE.match(p.name)
+        if m is None:
+            continue
+        r = EvalResult.load(p)
+        method, regime, task = p.parent.parent.name, p.parent.parent.parent.name, p.parent.parent.parent.parent.name
+        passes = (r.timing or {}).get("passes")
+        if passes is None:
+            continue
+        pts.setdefault((task, regime, method), {}).setdefault(int(m.group(2)), []).append((float(passes), r.mean()))
+    return {k: [(float(np.mean([a for a, _ in v])), float(np.mean([b for _, b in v])), s) for s, v in sorted(d.items())]
+            for k, d in sorted(pts.items())}
+
+
+def passes_to(curve: Sequence[tuple[float, float, int]], threshold: float) -> float | None:
+    """Dataset passes at which a curve first reaches ``threshold`` % (linear between checkpoints), or None."""
+    prev = (0.0, 0.0)
+    for x, y, _ in curve:
+        if y >= threshold:
+            x0, y0 = prev
+            return x0 + (threshold - y0) / (y - y0) * (x - x0) if y > y0 else x
+        prev = (x, y)
+    return None
+
+
+def curves_figure(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, float, int]]], out: str | Path) -> Path:
+    """Success (mean over the regions) vs dataset passes, one line per method, one panel per (task, regime)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = sorted({(t, r) for t, r, _ in curves})
+    if not panels:
+        raise ValueError("curves must hold at least one learning curve; got none")
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.4), squeeze=False)
+    for ax, (task, regime) in zip(axes[0], panels):
+        for (t, r, m), pts in sorted(curves.items(), key=lambda kv: _method_key(kv[0][2])):
+            if (t, r) == (task, regime):
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=METHOD_LABELS.get(m, m))
+        for th in (80, 90):
+            ax.axhline(th, color="grey", lw=0.6, ls="--")
+        ax.set_xlabel("dataset passes")
+        ax.set_ylabel("success, mean of (a)-(e) (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title(f"{task}, {regime} regime")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def curves_markdown(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, float, int]]], chart: str | None) -> str:
+    lines = ["## Learning curves", "",
+             "Success (mean over the five regions, reported seeds) at the checkpoints kept during training "
+             "(`python -m policies.study curves`); dataset passes = samples seen / frames in the dataset.", ""]
+    if chart:
+        lines += [f"![success vs dataset passes]({chart})", ""]
+    lines += ["| task, regime | method | points (passes: success %) | passes to 80% | passes to 90% |", "|---|---|---|---:|---:|"]
+    fmt = lambda v: "not reached" if v is None else f"{v:.1f}"  # noqa: E731
+    for (t, r, m), pts in sorted(curves.items(), key=lambda kv: (kv[0][0], kv[0][1], _method_key(kv[0][2]))):
+        pp = ", ".join(f"{x:.1f}: {y:.0f}" for x, y, _ in pts)
+        lines.append(f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | {pp} | {fmt(passes_to(pts, 80))} | {fmt(passes_to(pts, 90))} |")
+    return "\n".join(lines) + "\n"
+
+
 README_START, README_END = "<!-- study:start (python -m argus.bench.report study) -->", "<!-- study:end -->"
 
 
@@ -232,7 +309,12 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         raise ValueError(f"results_dir {str(results_dir)!r} holds no cell files <task>/<regime>/<method>/seed<S>.json")
     out = Path(out)
     png = study_figure(cells, out.with_suffix(".png"))
-    out.write_text(study_markdown(cells, chart=png.name))
+    md = study_markdown(cells, chart=png.name)
+    curves = load_curves(results_dir)
+    if curves:
+        cpng = curves_figure(curves, out.with_name(out.stem + "_curves.png"))
+        md += "\n" + curves_markdown(curves, cpng.name)
+    out.write_text(md)
     if readme is not None:
         text = Path(readme).read_text()
         if README_START not in text or README_END not in text:

@@ -2,7 +2,7 @@
 # The CPU recipe: Diffusion Policy that learns a benchmark task on a 2-core CPU in under 45 minutes.
 #   python train.py experiment=cpu preprocess=<none|argus|kyc|vista_depth> dataset.task=<pick_place|stack> \
 #       dataset.regime=<fixed|diverse> dataset.root=DIR seed=S
-# The dataset is generated first when dataset.root does not exist (200 demonstrations at 64 px, ~1 min).
+# The dataset is generated first when dataset.root does not exist (400 demonstrations at 64 px, ~3 min).
 # Why these values (measured; see docs/cpu_recipe.md): x0 ("sample") prediction learns the action chunk
 # several times faster than epsilon prediction at this budget; one observation step and 64 px halve and
 # quarter the encoder cost, which is nearly all of a step; the canonical view is rendered once per frame.
@@ -27,6 +27,7 @@ batch_size: 64
 num_workers: 0
 torch_threads: 1
 save_freq: 500
+keep_freq: 500                  # weights-only checkpoints for the learning curves (python -m policies.study curves)
 log_freq: 50
 eval_freq: 0
 device: cpu

@@ -503,7 +503,7 @@ def test_report_tables_come_from_results_files(tmp_path):
 
 def test_study_report_averages_seeds_and_regions(tmp_path):
     from argus.bench.evaluate import EvalResult
-    from argus.bench.report import cell_path, load_cells, main, study_markdown
+    from argus.bench.report import cell_path, load_cells, load_curves, main, passes_to, study_markdown
 
     full = {"fixed": 10, "a": 8, "b": 6, "c": 4, "d": 2, "e": 0}
     for seed, shift in ((0, 0), (1, 2)):  # seed 1 succeeds in 2 more layouts per region (capped at 10)
@@ -530,6 +530,21 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert "| DP + ARGUS (canonical view) | 50 ± 14 % (2 seeds) |" in text and "| DP (raw cameras) | 10 ± 10 % (1 seed) |" in text
     png = tmp_path / "docs" / "results.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "![success per region](results.png)" in (png.with_suffix(".md")).read_text()
+    for step, passes, a in ((500, 2.0, 4), (1000, 4.0, 9), (1500, 6.0, 10)):  # a learning curve of dp_argus
+        r = EvalResult("pick_place", "dp_argus", 10, {g: a for g in "abcde"}, timing={"step": step, "passes": passes})
+        f = tmp_path / "pick_place" / "fixed" / "dp_argus" / "curve" / f"seed0_step{step:07d}.json"
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(r.to_json())
+    curves = load_curves(tmp_path)
+    assert curves == {("pick_place", "fixed", "dp_argus"): [(2.0, 40.0, 500), (4.0, 90.0, 1000), (6.0, 100.0, 1500)]}
+    assert passes_to(curves[("pick_place", "fixed", "dp_argus")], 80) == pytest.approx(2.0 + 40 / 50 * 2.0)
+    assert passes_to(curves[("pick_place", "fixed", "dp_argus")], 90) == pytest.approx(4.0)
+    assert passes_to([(1.0, 10.0, 1)], 80) is None
+    assert len(load_cells(tmp_path)) == 3  # curve points are not cells
+    assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'docs' / 'results.md'}", "readme="]) == 0
+    md = (tmp_path / "docs" / "results.md").read_text()
+    assert "![success vs dataset passes](results_curves.png)" in md and "| 3.6 | 4.0 |" in md
+    assert (tmp_path / "docs" / "results_curves.png").stat().st_size > 1000
     assert main(["study", f"results_dir={tmp_path / 'nothing'}"]) == 2
     with pytest.raises(ValueError, match="method must be a plain name"):
         cell_path(tmp_path, "pick_place", "fixed", "../x", 0)

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from policies.study import StudyCell, grid, main, run_study
+from policies.study import StudyCell, curve_file, grid, main, run_curves, run_study
 
 
 def test_grid_order_and_bad_names():
@@ -23,7 +23,7 @@ def test_grid_order_and_bad_names():
 
 def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
     results, runs = tmp_path / "results", tmp_path / "runs"
-    extra = ["dataset=bench", f"dataset.root={bench_dataset_root}", "env=bench", "steps=2", "save_freq=1",
+    extra = ["dataset=bench", f"dataset.root={bench_dataset_root}", "env=bench", "steps=2", "save_freq=1", "keep_freq=2",
              "dataset.canonical.image_size=[32,32]", "final_eval.regions=[a]", "final_eval.episodes_per_region=1",
              "env.max_steps=3", "device=cpu"]
     cells = grid(["pick_place"], ["fixed"], ["dp_none"], [0])
@@ -44,3 +44,10 @@ def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
     assert len(out["done"]) == 1 and f.exists()
     assert (runs / "pick_place/fixed/dp_none/seed0/metrics.jsonl").read_text() == metrics  # no step trained twice
     assert json.loads(f.read_text())["successes"] == res["successes"]
+    # the kept checkpoint (step 2) becomes a learning-curve point with its dataset passes
+    cur = run_curves(cells, runs, results, episodes_per_region=1)
+    assert len(cur["done"]) == 1 and not cur["failed"]
+    point = json.loads(curve_file(results, cells[0], 2).read_text())
+    frames = json.loads((bench_dataset_root / "meta" / "info.json").read_text())["total_frames"]
+    assert point["timing"]["step"] == 2 and abs(point["timing"]["passes"] - 2 * 16 / frames) < 1e-9
+    assert not run_curves(cells, runs, results, episodes_per_region=1)["done"]  # evaluated once
