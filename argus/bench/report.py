@@ -173,6 +173,17 @@ def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _save(fig, out: str | Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
 def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
     """Bar chart: success per region (a)-(e) and the mean, one bar per method, one panel per (task, regime)."""
     import matplotlib
@@ -199,12 +210,7 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
         ax.set_title(f"{task}, {regime} regime")
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 _CURVE_FILE = re.compile(r"^seed(\d+)_step(\d+)\.json$")
@@ -262,12 +268,7 @@ def curves_figure(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, fl
         ax.set_title(f"{task}, {regime} regime")
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def curves_markdown(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, float, int]]], chart: str | None) -> str:
