@@ -13,11 +13,13 @@ hint: python -m argus.bench.generate task=${dataset.task} regime=${dataset.regim
 generate: null
 canonical:
   # canonical=fit (default here): the camera frames `box`, the tasks' placement area (argus.bench.tasks
-  # OBJ_X x OBJ_Y) and working height, seen from `direction` (azimuth, elevation) degrees: mostly top-down
-  # above the middle region (c) (azimuth 90: image axes along the table's), where every region's cameras
-  # see the same surfaces.
+  # OBJ_X x OBJ_Y) and working height, seen from `direction` (azimuth, elevation) degrees: above the
+  # middle region (c) (azimuth 90: image axes along the table's), where every region's cameras see the
+  # same surfaces; 55 degrees, not top-down, so the cube stays visible beside the gripper as it descends
+  # (DP + ARGUS, validation layouts: 10/10 and 10/10 at the training cameras and in (a), against 8/10 and
+  # 7/10 at 75 degrees; docs/cpu_recipe.md).
   box: [[0.36, -0.2, 0.0], [0.64, 0.2, 0.12]]
-  direction: [90.0, 75.0]
+  direction: [90.0, 55.0]
   fov_deg: 45.0
   margin: 0.03
   image_size: [64, 64]
