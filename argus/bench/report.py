@@ -5,6 +5,9 @@
     e.g. by ``eval.py results_file=...``), the paper's layout (successes out of K per region,
     mean +- s.e.), with the training wall time and step when the file records them.
 
+``python -m argus.bench.report offsets results/...json``
+    success vs how far the episode's cameras are from the ``fixed`` regime's pair (degrees).
+
 ``python -m argus.bench.report study [results_dir=results] [out=docs/results.md] [readme=README.md]``
     the viewpoint study: every cell file ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``
     (:func:`cell_path`, written by ``train.py final_eval.publish=true`` or ``python -m policies.study``)
@@ -350,6 +353,40 @@ def report(paths: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def camera_offset_deg(cameras: Sequence[Mapping[str, Sequence[float]]]) -> float:
+    """How far an episode's camera pair is from the ``fixed`` regime's: the larger of the two cameras'
+    angles (degrees) between its viewing ray (eye -> target) and that of the fixed camera it replaces."""
+    from argus.bench.cameras import FIXED_POSES
+
+    out = 0.0
+    for cam, ref in zip(cameras, FIXED_POSES):
+        a = np.asarray(cam["target"], float) - np.asarray(cam["eye"], float)
+        b = np.asarray(ref.target, float) - np.asarray(ref.eye, float)
+        c = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+        out = max(out, math.degrees(math.acos(max(-1.0, min(1.0, c)))))
+    return out
+
+
+def offset_table(paths: Sequence[str], edges: Sequence[float] = (0, 5, 10, 15, 20, 30, 60, 180)) -> str:
+    """Success vs the cameras' offset from the fixed regime's pair (:func:`camera_offset_deg`), over the
+    episodes of the results files: how fast a policy trained at two fixed cameras degrades as they move."""
+    rows = []
+    for p in paths:
+        r = EvalResult.load(p)
+        eps = [e for e in r.episodes if e.get("cameras")]
+        if not eps:
+            raise ValueError(f"paths: {p} holds no per-episode cameras (written by an older evaluate_policy?)")
+        off = np.array([camera_offset_deg(e["cameras"]) for e in eps])
+        ok = np.array([bool(e["success"]) for e in eps])
+        cells = []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            sel = (off >= lo) & (off < hi)
+            cells.append(f"{int(ok[sel].sum())}/{int(sel.sum())}" if sel.any() else "–")
+        rows.append(f"| {Path(p).parent.name if Path(p).name.startswith('seed') else Path(p).stem} | " + " | ".join(cells) + " |")
+    head = "| results | " + " | ".join(f"{lo:g}-{hi:g} deg" for lo, hi in zip(edges[:-1], edges[1:])) + " |"
+    return "\n".join([head, "|---|" + "---:|" * (len(edges) - 1), *rows])
+
+
 def _kv(args: Sequence[str], allowed: Mapping[str, str]) -> dict[str, str]:
     out = dict(allowed)
     for a in args:
@@ -363,7 +400,9 @@ def _kv(args: Sequence[str], allowed: Mapping[str, str]) -> dict[str, str]:
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     try:
-        if args and args[0] == "study":
+        if args and args[0] == "offsets":
+            print(offset_table(args[1:]))
+        elif args and args[0] == "study":
             kv = _kv(args[1:], {"results_dir": "results", "out": "docs/results.md", "readme": "README.md"})
             md, png = study_report(kv["results_dir"], kv["out"], kv["readme"] or None)
             print(f"wrote {md} and {png}")

@@ -550,6 +550,18 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
         cell_path(tmp_path, "pick_place", "fixed", "../x", 0)
 
 
+def test_camera_offset_from_the_fixed_pair():
+    from argus.bench.cameras import FIXED_POSES, CameraPose
+    from argus.bench.report import camera_offset_deg
+
+    same = [{"eye": p.eye, "target": p.target} for p in FIXED_POSES]
+    assert camera_offset_deg(same) == pytest.approx(0.0, abs=1e-6)
+    az, el, d = FIXED_POSES[1].spherical()
+    moved = CameraPose.from_spherical(az + 10.0, el, d)  # 10 degrees of azimuth about the same target, at 37 deg elevation
+    off = camera_offset_deg([same[0], {"eye": moved.eye, "target": moved.target}])
+    assert off == pytest.approx(10.0 * np.cos(np.deg2rad(37.0)), abs=0.1)
+
+
 def test_evaluation_seed_families_are_disjoint():
     """env.seed picks a family of layouts: validation (1) and report (0) never share a layout, nor with training."""
     from argus.bench.dataset import episode_seed
