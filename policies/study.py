@@ -122,6 +122,9 @@ def run_study(cells: Sequence[StudyCell], experiment: str = "cpu", runs_dir: str
         prepare_datasets(todo, experiment, extra)
 
     def one(c: StudyCell) -> bool:
+        if c.results_file(results_dir).exists():  # written meanwhile (another machine, a pulled commit)
+            log.info("skip %s (results appeared: %s)", c, c.results_file(results_dir))
+            return True
         run = c.run_dir(runs_dir)
         run.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
