@@ -18,6 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from argus.io import atomic_torch_save, atomic_write_text  # noqa: F401 - re-exported: one implementation
+
 __all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature",
            "code_version", "config_hash", "load_checkpoint", "load_weights", "policy_state_dict", "reconstruction_identity",
            "rng_state", "set_rng_state"]
@@ -38,31 +40,6 @@ def set_rng_state(st: Mapping[str, Any]) -> None:
     random.setstate(st["python"])
     if "cuda" in st and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(st["cuda"])
-
-
-def atomic_torch_save(obj: Any, path: str | Path) -> None:
-    """``torch.save`` to a temporary sibling, fsync, then ``os.replace`` (never a torn file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_write_text(text: str, path: str | Path) -> Path:
-    """Write ``text`` to a temporary sibling, fsync, then ``os.replace`` (results files are never torn)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
 
 
 # Where a run writes or how fast it goes, not what it learns: left out of config_hash.

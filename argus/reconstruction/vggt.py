@@ -14,6 +14,7 @@ alignment (:mod:`argus.align`) uses it afterwards, exactly as for the emulated-V
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from pathlib import Path
@@ -76,7 +77,9 @@ class VGGTReconstruction(Reconstruction):
     """Frozen VGGT as a reconstruction backend.
 
     Args:
-        weights: a local ``.pt`` / ``.safetensors`` checkpoint or a hub id (default ``facebook/VGGT-1B``);
+        weights: a local ``.pt`` / ``.safetensors`` checkpoint, a directory written by
+            ``python -m argus.models.vggt.finetune`` (``config.json`` + ``model.safetensors``), or a hub id
+            (default ``facebook/VGGT-1B``);
             None builds the model with random weights (for tests and timing only; logged).
         config: the architecture (:class:`~argus.models.vggt.VGGTConfig`, dict, or ``config.json`` path);
             default the 1B model.
@@ -85,6 +88,7 @@ class VGGTReconstruction(Reconstruction):
             Only the camera head and the head needed here are kept and run.
         mode: preprocessing, ``"crop"`` (official default) or ``"pad"``.
         image_width: target width (crop) / side (pad), a multiple of 14; below 518 trades accuracy for speed.
+            Default 518, or the width a directory from ``argus.models.vggt.finetune`` was trained at.
         conf_threshold: if set, ``valid`` also requires confidence >= this (VGGT confidences are >= 1).
         autocast: aggregator autocast: ``"auto"`` (bf16 on CUDA, fp16 below compute capability 8, off on CPU),
             a dtype, or False.
@@ -100,7 +104,7 @@ class VGGTReconstruction(Reconstruction):
         config: VGGTConfig | dict | str | os.PathLike | None = None,
         points_from: PointsFrom = "depth",
         mode: Literal["crop", "pad"] = "crop",
-        image_width: int = 518,
+        image_width: int | None = None,
         conf_threshold: float | None = None,
         autocast: Any = "auto",
         frames_chunk_size: int | None = 8,
@@ -110,6 +114,19 @@ class VGGTReconstruction(Reconstruction):
         local_files_only: bool = False,
     ) -> None:
         super().__init__()
+        if weights is not None and Path(os.fspath(weights)).expanduser().is_dir():
+            # a directory written by argus.models.vggt.finetune: config.json + model.safetensors + its input size
+            d = Path(os.fspath(weights)).expanduser()
+            for f in ("config.json", "model.safetensors"):
+                if not (d / f).is_file():
+                    raise FileNotFoundError(f"VGGT weights directory {d} lacks {f} (expected the output of "
+                                            "python -m argus.models.vggt.finetune: config.json, model.safetensors)")
+            config = d / "config.json" if config is None else config
+            meta = d / "argus_vggt.json"
+            if image_width is None and meta.is_file():
+                image_width = int(json.loads(meta.read_text())["image_width"])
+            weights = d / "model.safetensors"
+        image_width = 518 if image_width is None else image_width
         if points_from not in ("depth", "point_head"):
             raise ValueError(f"points_from must be 'depth' or 'point_head'; got {points_from!r}")
         if mode not in ("crop", "pad"):

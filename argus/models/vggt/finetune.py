@@ -1,0 +1,327 @@
+"""Train or fine-tune VGGT on multi-view RGB-D LeRobot datasets.
+
+    python -m argus.models.vggt.finetune data.roots=[data/bench_pick_place_diverse] model.config=<config.json> \
+        [model.weights=<file | hub id | exported dir>] [model.freeze=['*aggregator*']] [steps=...] [resume=true]
+
+Configured with Hydra (``configs/vggt_finetune.yaml``). Any :class:`~argus.models.vggt.VGGTConfig` (the
+tiny reference to the 1B model), from scratch or from weights, parts frozen by ``fnmatch`` patterns over
+module names (the official fine-tuning default freezes ``*aggregator*``). The official losses
+(:mod:`argus.models.vggt.losses`), AdamW with linear warm-up and cosine decay, per-module gradient
+clipping (aggregator, camera, depth, point: each at ``optim.grad_clip``), bf16 autocast of the
+aggregator on CUDA, optional EMA. Every ``save_freq`` steps an atomic checkpoint; ``resume=true``
+continues exactly (data order and augmentation are functions of (seed, epoch, index); the RNG,
+optimizer, scheduler and EMA states are restored). At the end the model (EMA if enabled) is exported
+to ``<output_dir>/export``: ``config.json`` + ``model.safetensors`` + ``argus_vggt.json`` (the input
+size), which ``argus.reconstruction.VGGTReconstruction("<dir>")`` loads strictly. Held-out episodes
+(every ``data.holdout_every``-th) are evaluated (:func:`evaluate`) into ``eval.json``.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+import logging
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from argus.io import atomic_torch_save, atomic_write_text
+from argus.models.vggt.config import VGGTConfig
+from argus.models.vggt.data import MultiViewFrames
+from argus.models.vggt.losses import VGGTLoss
+from argus.models.vggt.model import VGGT
+from argus.models.vggt.pose_encoding import pose_encoding_to_extri_intri
+
+__all__ = ["CHECKPOINT_FORMAT", "EXPORT_META", "build_model", "evaluate", "export_model", "finetune", "freeze_modules"]
+
+log = logging.getLogger("argus.vggt.finetune")
+
+CHECKPOINT_FORMAT = "argus-vggt-finetune/1"
+EXPORT_META = "argus_vggt.json"
+"""Written beside ``config.json`` / ``model.safetensors``: the input size the model was trained at."""
+CLIP_GROUPS = ("aggregator", "camera_head", "depth_head", "point_head")
+
+
+def build_model(config: str | Path | Mapping[str, Any] | VGGTConfig, weights: str | Path | None = None) -> VGGT:
+    """A trainable VGGT with the camera, depth and point heads, from scratch or from ``weights`` (strict)."""
+    if isinstance(config, VGGTConfig):
+        cfg = config
+    elif isinstance(config, Mapping):
+        cfg = VGGTConfig.from_dict(dict(config))
+    else:
+        p = Path(config)
+        if p.is_dir():
+            p = p / "config.json"
+        if not p.is_file():
+            raise ValueError(f"model.config must be a VGGT config.json (or a directory holding one); got {str(config)!r}")
+        cfg = VGGTConfig.from_json(p)
+    if weights is None:
+        model = VGGT(cfg)
+    else:
+        w = Path(str(weights))
+        src = w / "model.safetensors" if w.is_dir() else weights
+        model = VGGT.from_pretrained(src, cfg, heads=("camera", "depth", "point"))
+    return model.train().requires_grad_(True)
+
+
+def freeze_modules(model: nn.Module, patterns: Sequence[str]) -> list[str]:
+    """Freeze (no gradient, eval mode) every module whose name matches one of ``patterns`` (fnmatch);
+    returns the matched top-most names. A pattern that matches nothing is an error (a typo would train all)."""
+    frozen: list[str] = []
+    for pat in patterns:
+        hits = [n for n, _ in model.named_modules() if n and fnmatch.fnmatch(n, pat)]
+        if not hits:
+            raise ValueError(f"model.freeze pattern {pat!r} matches no module (top-level: {[n for n, _ in model.named_children()]})")
+        for n in hits:
+            if not any(n.startswith(f + ".") or n == f for f in frozen):
+                frozen = [f for f in frozen if not f.startswith(n + ".")] + [n]
+    for n in frozen:
+        model.get_submodule(n).requires_grad_(False)
+    return sorted(frozen)
+
+
+def _lr_lambda(warmup: int, total: int, floor: float):
+    def f(step: int) -> float:
+        if step < warmup:
+            return floor + (1 - floor) * (step + 1) / warmup
+        prog = (step - warmup) / max(1, total - warmup)
+        return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(1.0, prog)))
+    return f
+
+
+def _collate(items: list[dict[str, Tensor]]) -> dict[str, Tensor]:
+    return {k: torch.stack([it[k] for it in items]) for k in items[0]}
+
+
+def _batches(n: int, bs: int, seed: int, epoch: int) -> list[list[int]]:
+    perm = torch.randperm(n, generator=torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))).tolist()
+    return [perm[i:i + bs] for i in range(0, n - bs + 1, bs)]
+
+
+def _rotation_angle_deg(R: Tensor) -> Tensor:
+    return torch.rad2deg(torch.arccos(((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)))
+
+
+@torch.no_grad()
+def evaluate(model: VGGT, dataset: MultiViewFrames, batch_size: int = 8, device: torch.device | str = "cpu") -> dict[str, float]:
+    """Held-out metrics, the predictions brought to metres by equation 1's scale (real / predicted baseline
+    between the first two views): depth AbsRel and delta < 1.25 over valid pixels, relative camera rotation
+    error (degrees) and translation error (m, and its direction in degrees) of views 1.. w.r.t. view 0."""
+    model.eval()
+    absrel, d1, n_pix, rot, trans, tdir = 0.0, 0.0, 0, [], [], []
+    for s in range(0, len(dataset), batch_size):
+        b = _collate([dataset[(i, dataset.min_views)] for i in range(s, min(s + batch_size, len(dataset)))])
+        b = {k: v.to(device) for k, v in b.items()}
+        out = model(b["images"], heads=("camera", "depth"), frames_chunk_size=None, check_inputs=False)
+        H, W = b["images"].shape[-2:]
+        extr, _ = pose_encoding_to_extri_intri(out["pose_enc"], (H, W))  # camera <- model (first camera)
+        gt_rel = b["T_cam_world"] @ torch.linalg.inv(b["T_cam_world"][:, :1])
+        base_gt = gt_rel[:, 1, :3, 3].norm(dim=-1)
+        # predicted camera 1 centre in the model frame: -R^T t; its distance from camera 0 (at the origin)
+        c1 = -(extr[:, 1, :3, :3].transpose(-1, -2) @ extr[:, 1, :3, 3:])[..., 0]
+        c0 = -(extr[:, 0, :3, :3].transpose(-1, -2) @ extr[:, 0, :3, 3:])[..., 0]
+        scale = base_gt / (c1 - c0).norm(dim=-1).clamp(min=1e-9)  # equation 1
+        pred = out["depth"][..., 0] * scale[:, None, None, None]
+        v = b["valid"]
+        r = pred[v] / b["depth"][v]
+        absrel += float(((pred[v] - b["depth"][v]).abs() / b["depth"][v]).sum())
+        d1 += float((torch.maximum(r, 1 / r.clamp(min=1e-9)) < 1.25).sum())
+        n_pix += int(v.sum())
+        R_pred = extr[:, 1:, :3, :3] @ extr[:, :1, :3, :3].transpose(-1, -2)
+        R_gt = gt_rel[:, 1:, :3, :3]
+        rot.append(_rotation_angle_deg(R_pred.transpose(-1, -2) @ R_gt).flatten())
+        t_pred = (extr[:, 1:, :3, 3] - (R_pred @ extr[:, :1, :3, 3:])[..., 0]) * scale[:, None, None]
+        t_gt = gt_rel[:, 1:, :3, 3]
+        trans.append((t_pred - t_gt).norm(dim=-1).flatten())
+        cos = (t_pred * t_gt).sum(-1) / (t_pred.norm(dim=-1) * t_gt.norm(dim=-1)).clamp(min=1e-9)
+        tdir.append(torch.rad2deg(torch.arccos(cos.clamp(-1, 1))).flatten())
+    rot_t, trans_t, tdir_t = torch.cat(rot), torch.cat(trans), torch.cat(tdir)
+    return {"samples": len(dataset), "depth_abs_rel": absrel / max(n_pix, 1), "depth_delta1": d1 / max(n_pix, 1),
+            "rotation_error_deg_mean": float(rot_t.mean()), "rotation_error_deg_median": float(rot_t.median()),
+            "translation_error_m_mean": float(trans_t.mean()), "translation_error_m_median": float(trans_t.median()),
+            "translation_direction_error_deg_median": float(tdir_t.median())}
+
+
+def export_model(model: VGGT, out_dir: str | Path, image_size: Sequence[int], extra: Mapping[str, Any] | None = None) -> Path:
+    """``config.json`` + ``model.safetensors`` (camera, depth and point heads) + :data:`EXPORT_META`."""
+    from safetensors.torch import save_file
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(json.dumps(model.config.to_dict(), indent=2), out / "config.json")
+    tmp = out / ".model.safetensors.tmp"
+    save_file({k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}, str(tmp))
+    tmp.replace(out / "model.safetensors")
+    h, w = (int(s) for s in image_size)
+    meta = {"format": "argus-vggt/1", "image_width": w, "image_size": [h, w], "mode": "crop", **(dict(extra or {}))}
+    atomic_write_text(json.dumps(meta, indent=1, default=str), out / EXPORT_META)
+    return out
+
+
+def _episodes(root: str, every: int) -> tuple[list[int], list[int]]:
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    n = int(info["total_episodes"])
+    held = [e for e in range(n) if every and e % every == every - 1]
+    return [e for e in range(n) if e not in set(held)], held
+
+
+def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """Run (or resume) one training as configured (the resolved ``configs/vggt_finetune.yaml``)."""
+    out_dir = Path(str(cfg["output_dir"]))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    steps, bs, seed = int(cfg["steps"]), int(cfg["batch_size"]), int(cfg["seed"])
+    if steps < 1 or bs < 1:
+        raise ValueError(f"steps and batch_size must be >= 1; got steps={steps}, batch_size={bs}")
+    dev = torch.device(cfg.get("device") or ("cuda" if torch.cuda.is_available() else "cpu"))
+    d, m, o = cfg["data"], cfg["model"], cfg["optim"]
+    roots = [str(r) for r in d["roots"]]
+    splits = [_episodes(r, int(d.get("holdout_every") or 0)) for r in roots]
+    common = dict(image_size=tuple(d["image_size"]), min_views=int(d["min_views"]), max_views=int(d["max_views"]),
+                  frame_stride=int(d["frame_stride"]), seed=seed)
+    train_set = MultiViewFrames(roots, episodes=[s[0] for s in splits], augment=bool(d["augment"]),
+                                max_zoom=float(d["max_zoom"]), color_jitter=float(d["color_jitter"]), **common)
+    held = [s[1] for s in splits]
+    val_set = MultiViewFrames(roots, episodes=held, augment=False, **common) if any(held) else None
+
+    torch.manual_seed(seed)
+    model = build_model(m["config"], m.get("weights")).to(dev)
+    frozen = freeze_modules(model, list(m.get("freeze") or []))
+    params = [p for p in model.parameters() if p.requires_grad]
+    if not params:
+        raise ValueError(f"model.freeze {list(m.get('freeze') or [])} leaves nothing to train")
+    opt = torch.optim.AdamW(params, lr=float(o["lr"]), weight_decay=float(o["weight_decay"]), betas=tuple(o.get("betas", (0.9, 0.999))))
+    warm = int(round(float(o["warmup_fraction"]) * steps))
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_lambda(max(1, warm), steps, float(o["lr_floor"]) / float(o["lr"])))
+    ema = None
+    if cfg.get("ema", {}).get("enabled"):
+        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+        ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(float(cfg["ema"]["decay"])), use_buffers=True)
+    loss_fn = VGGTLoss(**dict(cfg.get("loss") or {}))
+    heads = tuple(h for h, w in (("camera", loss_fn.camera_weight), ("depth", loss_fn.depth_weight), ("point", loss_fn.point_weight)) if w)
+    groups = {g: [p for n, p in model.named_parameters() if p.requires_grad and n.startswith(g + ".")] for g in CLIP_GROUPS}
+
+    ckpt_path = out_dir / "checkpoints" / "last.pt"
+    model_cfg = model.config.to_dict()
+    step, epoch, batch_in_epoch, seconds = 0, 0, 0, 0.0
+    metrics = out_dir / "metrics.jsonl"
+    if cfg.get("resume") and ckpt_path.exists():
+        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        if ck.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"checkpoint {ckpt_path} is not a VGGT fine-tuning checkpoint ({ck.get('format')!r})")
+        if ck["model_config"] != model_cfg:
+            diff = sorted(k for k in set(ck["model_config"]) | set(model_cfg) if ck["model_config"].get(k) != model_cfg.get(k))
+            raise ValueError(f"checkpoint {ckpt_path} is of another VGGT config (differs in {diff}): "
+                             f"{ {k: ck['model_config'].get(k) for k in diff} } vs { {k: model_cfg.get(k) for k in diff} }")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        if ema is not None and ck.get("ema") is not None:
+            ema.load_state_dict(ck["ema"])
+        step, epoch, batch_in_epoch, seconds = ck["step"], ck["epoch"], ck["batch_in_epoch"], ck.get("seconds", 0.0)
+        torch.set_rng_state(ck["rng"]["torch"])
+        if metrics.exists():  # drop lines past the checkpoint (written after it, before the crash)
+            keep = [ln for ln in metrics.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
+            atomic_write_text("".join(ln + "\n" for ln in keep), metrics)
+        log.info("resumed from %s at step %d", ckpt_path, step)
+    elif metrics.exists():
+        metrics.unlink()
+
+    def save() -> None:
+        atomic_torch_save({"format": CHECKPOINT_FORMAT, "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
+                           "model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                           "ema": ema.state_dict() if ema is not None else None, "rng": {"torch": torch.get_rng_state()},
+                           "model_config": model_cfg, "seconds": seconds + time.perf_counter() - t0,
+                           "config": json.loads(json.dumps(cfg, default=str))}, ckpt_path)
+
+    log.info("VGGT %.2fM parameters (%.2fM trained; frozen: %s), %d training samples, %s held out", 
+             sum(p.numel() for p in model.parameters()) / 1e6, sum(p.numel() for p in params) / 1e6, frozen or "none",
+             len(train_set), len(val_set) if val_set is not None else 0)
+    t0, losses = time.perf_counter(), []
+    model.train()
+    for n in frozen:  # frozen modules stay in eval mode (the official freeze locks them)
+        model.get_submodule(n).eval()
+    with open(metrics, "a") as mf:
+        while step < steps:
+            train_set.set_epoch(epoch)
+            batches = _batches(len(train_set), bs, seed, epoch)
+            if not batches:
+                raise ValueError(f"batch_size must be <= the {len(train_set)} training samples; got {bs}")
+            if batch_in_epoch >= len(batches):
+                epoch, batch_in_epoch = epoch + 1, 0
+                continue
+            idx = batches[batch_in_epoch]
+            S = train_set.views_for_batch(batch_in_epoch)
+            batch = {k: v.to(dev) for k, v in _collate([train_set[(i, S)] for i in idx]).items()}
+            out = model(batch["images"], heads=heads, frames_chunk_size=None, check_inputs=False)
+            loss, logs = loss_fn(out, batch)
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"loss is {float(loss)} at step {step + 1}; lower optim.lr")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            clip = float(o.get("grad_clip") or 0)
+            if clip > 0:
+                for ps in groups.values():
+                    if ps:
+                        torch.nn.utils.clip_grad_norm_(ps, clip)
+            opt.step()
+            sched.step()
+            if ema is not None:
+                ema.update_parameters(model)
+            step, batch_in_epoch = step + 1, batch_in_epoch + 1
+            losses.append(logs["loss"])
+            mf.write(json.dumps({"step": step, "views": S, "lr": sched.get_last_lr()[0], **logs}) + "\n")
+            mf.flush()
+            if step % int(cfg["log_freq"]) == 0:
+                log.info("step %d loss %.4f (camera %.4f, depth conf %.4f)", step, logs["loss"], logs.get("loss_camera", 0),
+                         logs.get("loss_conf_depth", 0))
+            if step % int(cfg["save_freq"]) == 0 or step == steps:
+                save()
+            if cfg.get("stop_after") and step == int(cfg["stop_after"]):  # tests: a run killed after this step
+                save()
+                return {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": model, "stopped": True}
+    final = ema.module if ema is not None else model
+    result: dict[str, Any] = {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": final,
+                              "seconds": seconds + time.perf_counter() - t0}
+    if val_set is not None and cfg.get("evaluate", True):
+        ev = evaluate(final, val_set, device=dev)
+        atomic_write_text(json.dumps(ev, indent=1), out_dir / "eval.json")
+        log.info("held-out: %s", ev)
+        result["eval"] = ev
+    if cfg.get("export", True):
+        result["export"] = str(export_model(final, out_dir / "export", d["image_size"], {
+            "steps": step, "train_seconds": result["seconds"], "data": roots, "eval": result.get("eval")}))
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Hydra entry point (``configs/vggt_finetune.yaml``)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
+    args = list(sys.argv[1:] if argv is None else argv)
+    cfg_dir = Path(__file__).resolve().parents[3] / "configs"
+    try:
+        if not (cfg_dir / "vggt_finetune.yaml").is_file():
+            raise ValueError(f"configs/vggt_finetune.yaml not found under {cfg_dir}: run from the repository checkout")
+        with initialize_config_dir(config_dir=str(cfg_dir), version_base="1.3"):
+            cfg = OmegaConf.to_container(compose("vggt_finetune", overrides=args), resolve=True)
+        res = finetune(cfg)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps({"steps": res["steps"], "final_loss": res["losses"][-1] if res["losses"] else None,
+                      "export": res.get("export"), "eval": res.get("eval")}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
