@@ -57,6 +57,7 @@ precompute_views: false         # preprocess=argus: render each frame's canonica
 cache:
   enabled: false                # train DP on the precomputed canonical view (python -m policies.cache)
   root: ${paths.cache_dir}
+  raw: true                     # false: keep only the canonical view (no raw images / depth): for stock lerobot-train
 
 debug:
   interrupt_after_step: null    # raise after this step (tests of resume)

@@ -4,7 +4,9 @@ The reconstruction is frozen, so the canonical view of every frame is a pure fun
 frame and the preprocessing config. This module writes a copy of a dataset with one more camera,
 ``observation.images.canonical``; DP (or any LeRobot policy) then trains on it as fast as on
 raw images (``train.py ... cache.enabled=true``, or point ``dataset.root`` at it with
-``preprocess=none dataset.cameras=[canonical]``).
+``preprocess=none dataset.cameras=[canonical]``). With ``cache.raw=false`` the copy keeps only the
+canonical view of the cameras (no raw images, no depth maps), so LeRobot's stock policies train on it:
+``lerobot-train --policy.type=diffusion --dataset.root=<cache>/dataset``.
 
     python -m policies.cache preprocess=argus dataset=bench [reconstruction=vggt] [shard=i num_shards=n]
     python -m policies.cache ... merge=true            # after all shards finished
@@ -66,7 +68,9 @@ def cache_key(cfg: Any) -> str:
         cls = None
     if not (isinstance(cls, type) and issubclass(cls, ArgusPreprocess)):
         raise ValueError(f"the canonical-view cache needs preprocess=argus; got preprocess._target_={pre.get('_target_')!r}")
-    blob = json.dumps({"preprocess": pre, "source": _source_identity(Path(str(cfg.dataset.root)))}, sort_keys=True, default=str)
+    raw = bool((cfg.get("cache") or {}).get("raw", True))
+    blob = json.dumps({"preprocess": pre, "source": _source_identity(Path(str(cfg.dataset.root))), **({} if raw else {"raw": False})},
+                      sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:12]
 
 
@@ -126,7 +130,10 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     pre = pre.to(dev).eval()
     src = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root))
     h, w = pre.canonical_size()
-    feats = {k: dict(v) for k, v in meta.features.items() if k not in ("timestamp", "frame_index", "episode_index", "index", "task_index")}
+    drop = {"timestamp", "frame_index", "episode_index", "index", "task_index"}
+    if not bool((cfg.get("cache") or {}).get("raw", True)):  # canonical view only: what stock LeRobot policies train on
+        drop |= {k for k in meta.features if k.startswith(("observation.images.", "observation.depth."))}
+    feats = {k: dict(v) for k, v in meta.features.items() if k not in drop}
     for v in feats.values():
         v["shape"] = tuple(v["shape"])
     feats[image_key(CANONICAL)] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"],
@@ -161,7 +168,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
             canon = (views.clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 2, 3, 1).cpu().numpy()
             for j in range(canon.shape[0]):
                 i = s + j
-                frame = _frames_to_numpy(cols, meta.features, i)
+                frame = _frames_to_numpy(cols, {k: v for k, v in meta.features.items() if k in feats}, i)
                 frame[image_key(CANONICAL)] = canon[j]
                 frame["task"] = tasks[int(cols["task_index"][i])]
                 dst.add_frame(frame)
