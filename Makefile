@@ -9,14 +9,15 @@ STAMP := $(VENV)/.installed
 
 .PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench clean
 
-# MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs).
-SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
+# MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs);
+# FFmpeg's libraries let torchcodec load (LeRobot's video datasets decode fast; no traceback on import).
+SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri ffmpeg
 sysdeps:
-	@ldconfig -p | grep -q 'libEGL_mesa\|libEGL_nvidia' || { \
+	@{ ldconfig -p | grep -q 'libEGL_mesa\|libEGL_nvidia' && ldconfig -p | grep -q 'libavutil'; } || { \
 	  if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
-	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(SYSDEPS); } \
+	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(SYSDEPS); } \
 	      || echo "warning: could not install $(SYSDEPS); MuJoCo rendering will fail"; \
-	  else echo "warning: MuJoCo's headless rendering needs EGL: sudo apt-get install $(SYSDEPS)"; fi; }
+	  else echo "warning: MuJoCo's headless rendering needs EGL and torchcodec FFmpeg: sudo apt-get install $(SYSDEPS)"; fi; }
 
 $(STAMP): pyproject.toml | sysdeps
 	@if [ -z "$(PYTHON312)" ]; then echo "error: python3.12 not found (install Python 3.12 or set PYTHON312=/path/to/python3.12)"; exit 1; fi
