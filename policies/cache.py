@@ -105,6 +105,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from omegaconf import OmegaConf
 
+    from argus.io import read_frames
     from policies.common import depth_key, image_key
     from policies.factory import batch_to_device
     from policies.preprocess import ArgusPreprocess
@@ -128,7 +129,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
                          "train it (they render online: cache.enabled=false)")
     pre.check_features(meta.features, dataset=f"dataset {cfg.dataset.root}")
     pre = pre.to(dev).eval()
-    src = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root))
+    src = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), depth_output_unit="m")
     h, w = pre.canonical_size()
     drop = {"timestamp", "frame_index", "episode_index", "index", "task_index"}
     if not bool((cfg.get("cache") or {}).get("raw", True)):  # canonical view only: what stock LeRobot policies train on
@@ -136,6 +137,9 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     feats = {k: dict(v) for k, v in meta.features.items() if k not in drop}
     for v in feats.values():
         v["shape"] = tuple(v["shape"])
+        if v["dtype"] == "video":  # decoded from the source, written as image frames
+            v["dtype"] = "image"
+            v.pop("video_info", None)
     feats[image_key(CANONICAL)] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"],
                                    "info": {"convention": "ARGUS canonical view (policies.cache); config in meta/argus_cache.json"}}
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
@@ -151,7 +155,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
         if e % num_shards != shard:
             continue
         lo, hi = int(ep["dataset_from_index"][e]), int(ep["dataset_to_index"][e])
-        cols = src.hf_dataset.select(range(lo, hi)).with_format("numpy")[:]
+        cols = read_frames(src, list(meta.features), rows=np.arange(lo, hi))  # PNG and video streams alike
         for s in range(0, hi - lo, batch_size):
             sl = slice(s, min(s + batch_size, hi - lo))
             batch: dict[str, torch.Tensor] = {}
@@ -168,7 +172,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
             canon = (views.clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 2, 3, 1).cpu().numpy()
             for j in range(canon.shape[0]):
                 i = s + j
-                frame = _frames_to_numpy(cols, {k: v for k, v in meta.features.items() if k in feats}, i)
+                frame = _frames_to_numpy(cols, {k: v for k, v in feats.items() if k != image_key(CANONICAL)}, i)
                 frame[image_key(CANONICAL)] = canon[j]
                 frame["task"] = tasks[int(cols["task_index"][i])]
                 dst.add_frame(frame)

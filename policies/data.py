@@ -28,15 +28,13 @@ def episode_bounds(ep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def can_load_in_memory(dataset: Any, keys: Sequence[str], max_bytes: float = 4e9) -> bool:
-    """True when every key is a parquet column (no videos) and the columns fit in ``max_bytes``."""
-    video = set(getattr(dataset.meta, "video_keys", []) or [])
-    if any(k in video for k in keys):
-        return False
+    """True when the columns (video streams decoded: uint8 RGB, float32 depth) fit in ``max_bytes``."""
     total = 0
     for k in keys:
-        shp = dataset.meta.features[k]["shape"]
-        n = int(np.prod(shp))
-        total += n * (1 if dataset.meta.features[k]["dtype"] == "image" else 4)
+        ft = dataset.meta.features[k]
+        n = int(np.prod(ft["shape"]))
+        rgb = ft["dtype"] in ("image", "video") and not k.startswith("observation.depth.")
+        total += n * (1 if rgb else 4)
     return total * dataset.num_frames <= max_bytes
 
 
@@ -56,14 +54,12 @@ class InMemoryFrames(torch.utils.data.Dataset):
         for k, v in delta_timestamps.items():
             if not np.allclose(np.asarray(v) * fps, self.deltas[k], atol=1e-4):
                 raise ValueError(f"delta_timestamps[{k!r}] must be multiples of 1/fps = {1 / fps:.4g} s; got {list(v)}")
-        cols = dataset.hf_dataset.select_columns(self.keys + ["episode_index", "index"]).with_format("numpy")[:]
-        self.image_keys = [k for k in self.keys if dataset.meta.features[k]["dtype"] == "image" and k.startswith("observation.images.")]
-        self.data: dict[str, torch.Tensor] = {}
-        for k in self.keys:
-            a = np.asarray(cols[k])
-            if k.startswith("observation.depth.") and a.ndim == 4 and a.shape[-1] == 1:
-                a = a[..., 0]  # (N, H, W, 1) depth images -> (N, H, W), metres as stored
-            self.data[k] = torch.from_numpy(np.ascontiguousarray(a))
+        from argus.io import read_frames
+
+        cols = read_frames(dataset, self.keys + ["episode_index", "index"])  # video streams decoded once
+        self.image_keys = [k for k in self.keys if dataset.meta.features[k]["dtype"] in ("image", "video")
+                           and k.startswith("observation.images.")]
+        self.data: dict[str, torch.Tensor] = {k: torch.from_numpy(np.ascontiguousarray(cols[k])) for k in self.keys}
         ep = np.asarray(cols["episode_index"])
         self.index = torch.from_numpy(np.asarray(cols["index"]))
         self.episode_index = torch.from_numpy(ep)

@@ -61,19 +61,21 @@ MARKER = "meta/argus_bench.json"
 
 
 def camera_features(
-    cameras: Sequence[str], image_size: tuple[int, int], depth: bool = True, calibration: bool = True
+    cameras: Sequence[str], image_size: tuple[int, int], depth: bool = True, calibration: bool = True, video: bool = False
 ) -> dict[str, dict[str, Any]]:
     """LeRobot feature spec of the camera streams: RGB, depth maps (``is_depth_map``) and calibration.
 
-    The one schema of the project's datasets (benchmark and synthetic alike).
+    The one schema of the project's datasets (benchmark and synthetic alike); ``video`` stores the
+    image streams in LeRobot's video format instead of PNG / TIFF frames.
     """
     h, w = image_size
+    kind = "video" if video else "image"
     f: dict[str, dict[str, Any]] = {}
     for n in cameras:
-        f[f"observation.images.{n}"] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        f[f"observation.images.{n}"] = {"dtype": kind, "shape": (h, w, 3), "names": ["height", "width", "channels"]}
     for n in cameras if depth else ():
         f[f"observation.depth.{n}"] = {
-            "dtype": "image",
+            "dtype": kind,
             "shape": (h, w, 1),
             "names": ["height", "width", "channels"],
             "info": {"is_depth_map": True, "depth_unit": "m", "convention": DEPTH_INFO},
@@ -94,12 +96,12 @@ def camera_features(
     return f
 
 
-def dataset_features(image_size: tuple[int, int]) -> dict[str, dict[str, Any]]:
+def dataset_features(image_size: tuple[int, int], video: bool = False) -> dict[str, dict[str, Any]]:
     """LeRobot feature spec of a benchmark dataset."""
     return {
         "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
         "action": {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
-        **camera_features(CAMERA_NAMES, image_size),
+        **camera_features(CAMERA_NAMES, image_size, video=video),
     }
 
 
@@ -149,6 +151,7 @@ class GenerateConfig:
     workers: int = -1
     image_writer_threads: int = 2
     progress: bool = True
+    video: bool = False             # LeRobot's video format: RGB as AV1, depth as lossless 12-bit HEVC (log-quantised)
 
     def validate(self) -> None:
         if self.task not in TASKS:
@@ -165,6 +168,16 @@ class GenerateConfig:
     @property
     def resolved_repo_id(self) -> str:
         return self.repo_id or f"argus/bench_{self.task}_{self.regime}"
+
+
+DEPTH_RANGE_M = (0.05, 6.0)
+"""Depth range of the video format's quantiser (m): the benchmark's cameras see the table and floor at 0.3-3.3 m."""
+
+
+def _depth_encoder():
+    from lerobot.configs.video import DepthEncoderConfig
+
+    return DepthEncoderConfig(depth_min=DEPTH_RANGE_M[0], depth_max=DEPTH_RANGE_M[1])
 
 
 def _is_complete(root: Path) -> dict[str, Any] | None:
@@ -279,11 +292,12 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     ds = LeRobotDataset.create(
         repo_id=cfg.resolved_repo_id,
         fps=CONTROL_HZ,
-        features=dataset_features((h, w)),
+        features=dataset_features((h, w), video=bool(cfg.video)),
         root=tmp,
         robot_type="argus_mocap_gripper",
-        use_videos=False,
+        use_videos=bool(cfg.video),
         image_writer_threads=cfg.image_writer_threads,
+        **({"depth_encoder": _depth_encoder()} if cfg.video else {}),
     )
     t0 = time.perf_counter()
     episodes_meta, failures, frames_total, instruction = [], 0, 0, ""

@@ -46,3 +46,30 @@ def test_in_memory_frames_match_lerobot_and_render_the_same_views(synthetic_data
         va = pre({k: v[None] for k, v in a.items()})["views"]
         vb = pre({k: v[None] for k, v in b.items() if isinstance(v, torch.Tensor)})["views"]
         torch.testing.assert_close(va, vb)
+
+
+def test_video_datasets_read_like_image_datasets(bench_dataset_root, bench_video_root, tmp_path):
+    """The video twin of a dataset: the same frames after decoding (RGB within codec error, depth within
+    the 12-bit log quantiser), in memory, in training with precomputed views, and in the cache."""
+    from argus.bench.dataset import load_dataset
+    from policies.cache import ensure_cache
+
+    png, vid = load_dataset(bench_dataset_root), load_dataset(bench_video_root)
+    assert set(vid.meta.video_keys) == {"observation.images.cam0", "observation.images.cam1",
+                                        "observation.depth.cam0", "observation.depth.cam1"}
+    keys = {"observation.images.cam0": [0.0], "observation.depth.cam1": [0.0], "observation.state": [0.0]}
+    a, b = InMemoryFrames(png, keys), InMemoryFrames(vid, keys)
+    assert len(a) == len(b) == png.num_frames
+    rgb = (a.data["observation.images.cam0"].float() - b.data["observation.images.cam0"].float()).abs().mean()
+    d0, d1 = a.data["observation.depth.cam1"], b.data["observation.depth.cam1"]
+    near = (d0 > 0) & (d0 < 2.5)
+    assert float(rgb) < 8.0 and float(((d0 - d1).abs()[near] / d0[near]).max()) < 2e-3
+    torch.testing.assert_close(a.data["observation.state"], b.data["observation.state"])
+    for root in (bench_dataset_root, bench_video_root):
+        over = ["experiment=smoke", "dataset=bench", f"dataset.root={root}", "preprocess=argus", "dataset.canonical.image_size=[32,32]",
+                f"cache.root={tmp_path / 'cache'}", f"output_dir={tmp_path / root.parent.name}", "device=cpu", "progress=false"]
+        from policies.training import train
+
+        assert len(train(compose_train(over + ["steps=2", "precompute_views=true"]))["losses"]) == 2
+        cached = load_dataset(ensure_cache(compose_train(over)).dataset.root)
+        assert "observation.images.canonical" in cached.meta.features and cached.num_frames == png.num_frames

@@ -133,14 +133,14 @@ class MultiViewFrames(torch.utils.data.Dataset):
                              "python -m argus.bench.generate writes them)")
         if len(cams) < 2:
             raise ValueError(f"dataset {root} has {len(cams)} camera(s) ({cams}); a VGGT sample needs >= 2 views")
-        if any(k in (ds.meta.video_keys or []) for c in cams for k in (f"observation.images.{c}", f"observation.depth.{c}")):
-            raise ValueError(f"dataset {root} stores images as video; VGGT training reads image datasets")
         ep = np.asarray(ds.hf_dataset["episode_index"])
         rows = np.arange(len(ep))
         if episodes is not None:
             rows = rows[np.isin(ep, np.asarray(list(episodes)))]
         rows = rows[::stride]
-        cols = ds.hf_dataset.select(rows.tolist()).with_format("numpy")
+        from argus.io import read_frames
+
+        cols = read_frames(ds, [k for c in cams for k in (f"observation.images.{c}", *need[c])], rows)  # PNG or video
         out: dict = {"n": len(rows), "cameras": cams, "root": str(root)}
         img = np.stack([np.asarray(cols[f"observation.images.{c}"]) for c in cams], 1)  # [N, V, H, W, 3] uint8
         dep = np.stack([np.asarray(cols[f"observation.depth.{c}"]).reshape(len(rows), *img.shape[2:4]) for c in cams], 1)
