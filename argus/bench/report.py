@@ -157,7 +157,7 @@ def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
             lines += [head, "|---|---|" + ("---:|" if has_fixed else "") + "---:|" * len(REGIONS) + "---:|---:|"]
             for r in rows:
                 k = r.episodes
-                fmt = (lambda reg: f"{r.rates[reg] * k / 100:.1f}/{k}" if reg in r.rates else "–")  # noqa: E731
+                fmt = (lambda reg: f"{round(r.rates[reg] * k / 100, 1):g}/{k}" if reg in r.rates else "–")  # noqa: E731
                 cells_txt = ([fmt("fixed")] if has_fixed else []) + [fmt(reg) for reg in REGIONS]
                 train = []
                 if r.steps is not None:

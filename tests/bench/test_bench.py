@@ -519,8 +519,8 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert sorted((c.method, c.seed) for c in cells) == [("dp_argus", 0), ("dp_argus", 1), ("dp_none", 0)]
     md = study_markdown(cells)
     # region (a): (8 + 10) / 2 = 9.0; mean over (a)-(e) of seed-averaged rates: (90+70+50+30+10)/5 = 50
-    assert "| DP + ARGUS (canonical view) | 0,1 | 10.0/10 | 9.0/10 | 7.0/10 | 5.0/10 | 3.0/10 | 1.0/10 | 50 ± 14 | 3500 steps, 20 min |" in md
-    assert "| DP (raw cameras) | 0 | – | 5.0/10 | 0.0/10 | 0.0/10 | 0.0/10 | 0.0/10 | 10 ± 10 | – |" in md
+    assert "| DP + ARGUS (canonical view) | 0,1 | 10/10 | 9/10 | 7/10 | 5/10 | 3/10 | 1/10 | 50 ± 14 | 3500 steps, 20 min |" in md
+    assert "| DP (raw cameras) | 0 | – | 5/10 | 0/10 | 0/10 | 0/10 | 0/10 | 10 ± 10 | – |" in md
     assert md.index("DP + ARGUS") < md.index("DP (raw cameras)") and "commit abc123" in md
     readme = tmp_path / "README.md"
     readme.write_text("# x\n<!-- study:start (python -m argus.bench.report study) -->\nold\n<!-- study:end -->\ntail\n")
