@@ -176,10 +176,11 @@ def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _save(fig, out: str | Path) -> Path:
+def _save(fig, out: str | Path, tight: bool = True) -> Path:
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
@@ -197,8 +198,9 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
     panels = sorted({(c.task, c.regime) for c in cells})
     if not panels:
         raise ValueError("cells must hold at least one study result; got none")
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 3.9), squeeze=False)
     groups = [*REGIONS, "mean"]
+    colour = {m: f"C{i}" for i, m in enumerate(sorted({c.method for c in cells}, key=_method_key))}  # same in every panel
     for ax, (task, regime) in zip(axes[0], panels):
         rows = _rows([c for c in cells if (c.task, c.regime) == (task, regime)])
         w = 0.8 / max(len(rows), 1)
@@ -206,14 +208,19 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
             vals = [r.rates.get(g, np.nan) for g in REGIONS] + [r.mean]
             errs = [r.seed_se.get(g, 0.0) for g in REGIONS] + [r.mean_se]
             x = np.arange(len(groups)) + (i - (len(rows) - 1) / 2) * w
-            ax.bar(x, vals, w, yerr=errs, capsize=2, label=METHOD_LABELS.get(r.method, r.method))
+            ax.bar(x, vals, w, yerr=errs, capsize=2, color=colour[r.method], label=METHOD_LABELS.get(r.method, r.method))
         ax.set_xticks(np.arange(len(groups)), [f"({g})" if g != "mean" else "mean" for g in groups])
         ax.set_ylim(0, 105)
         ax.set_ylabel("success (%)")
         ax.set_title(f"{task}, {regime} regime")
         ax.grid(axis="y", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper right")
-    return _save(fig, out)
+    handles = {}
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return _save(fig, out, tight=False)
 
 
 _CURVE_FILE = re.compile(r"^seed(\d+)_step(\d+)\.json$")
