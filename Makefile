@@ -19,11 +19,11 @@ sysdeps:
 	      || echo "warning: could not install $(SYSDEPS); MuJoCo rendering will fail"; \
 	  else echo "warning: MuJoCo's headless rendering needs EGL and torchcodec FFmpeg: sudo apt-get install $(SYSDEPS)"; fi; }
 
-$(STAMP): pyproject.toml | sysdeps
+$(STAMP): pyproject.toml plugins/lerobot_policy_argus/pyproject.toml | sysdeps
 	@if [ -z "$(PYTHON312)" ]; then echo "error: python3.12 not found (install Python 3.12 or set PYTHON312=/path/to/python3.12)"; exit 1; fi
 	@test -x $(PY) || $(PYTHON312) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[all,dev]'
+	$(PY) -m pip install -q -e '.[all,dev]' -e plugins/lerobot_policy_argus
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -30,3 +30,50 @@ def test_stock_lerobot_train_on_the_canonical_view_cache(bench_dataset_root, tmp
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (out / "checkpoints" / "000002" / "pretrained_model" / "model.safetensors").exists()
+
+
+def test_argus_diffusion_plugin_trains_with_lerobot_train_and_acts(bench_dataset_root, tmp_path):
+    """The installed plugin: lerobot-train --policy.type=argus_diffusion on a benchmark dataset, then the
+    saved policy (without the frozen layer) reloads and acts from raw cameras + calibration."""
+    import torch
+    import yaml
+
+    out = tmp_path / "lerobot_out"
+    cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_train", "--dataset.repo_id=argus/bench", f"--dataset.root={bench_dataset_root}",
+           "--policy.type=argus_diffusion", "--policy.push_to_hub=false", "--policy.device=cpu", "--policy.down_dims=[32,64]",
+           "--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=1", "--policy.canonical_image_size=[64,64]",
+           "--steps=2", "--batch_size=2", "--num_workers=0", "--save_freq=2", "--env_eval_freq=0", "--wandb.enable=false",
+           f"--output_dir={out}"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    saved = out / "checkpoints" / "000002" / "pretrained_model"
+    from safetensors.torch import load_file
+
+    assert not any(k.startswith("argus.") for k in load_file(str(saved / "model.safetensors")))
+
+    import lerobot_policy_argus  # noqa: F401 - registers argus_diffusion
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot_policy_argus.modeling_argus_diffusion import ArgusDiffusionPolicy
+
+    policy = ArgusDiffusionPolicy.from_pretrained(saved).eval()
+    item = LeRobotDataset("argus/bench", root=bench_dataset_root)[5]
+    obs = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor) and k.startswith(("observation.", "camera."))}
+    policy.reset()
+    assert policy.select_action(dict(obs)).shape == (1, 5)
+    # fixed cameras: the calibration from a file when the observation carries none
+    bare = {k: v for k, v in obs.items() if not k.startswith("camera.")}
+    with pytest.raises(ValueError, match="calibration_file"):
+        policy.reset()
+        policy.select_action(dict(bare))
+    cal = {c: {"K": obs[f"camera.{c}.K"].reshape(3, 3).tolist(), "T_world_cam": obs[f"camera.{c}.T_world_cam"].reshape(4, 4).tolist(),
+               "image_size": [32, 32]} for c in ("cam0", "cam1")}
+    (tmp_path / "cams.yaml").write_text(yaml.safe_dump({"frame": "robot_base", "cameras": cal}))
+    policy.config.calibration_file = str(tmp_path / "cams.yaml")
+    fixed = ArgusDiffusionPolicy(policy.config)
+    fixed.load_state_dict(policy.state_dict())
+    fixed.eval().reset()
+    torch.manual_seed(0)
+    a = fixed.select_action(dict(bare))
+    fixed.reset()
+    torch.manual_seed(0)
+    torch.testing.assert_close(a, fixed.select_action(dict(obs)))  # the file gives the same view as the dataset's calibration
