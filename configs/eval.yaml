@@ -8,6 +8,7 @@ defaults:
 
 checkpoint: null                # a training checkpoint (or expert=true)
 expert: false                   # evaluate the scripted (privileged) expert instead of a checkpoint
+policy_path: null               # or a LeRobot policy: lerobot-train's <run>/checkpoints/<step>/pretrained_model
 use_ema: true
 device: auto
 method: null                    # row label in the table (default: the run's policy_preprocess)

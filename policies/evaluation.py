@@ -99,10 +99,60 @@ def evaluate_expert(cfg: Mapping[str, Any]):
             e.close()
 
 
+class LeRobotPolicy:
+    """A LeRobot ``PreTrainedPolicy`` with its pre/post-processors, as ``evaluate_policy`` calls a policy.
+
+    Benchmark observations are already LeRobot batches; depth maps are converted to the unit the
+    policy was trained with (``config.depth_unit``, LeRobot's default "mm"), and for ``argus_diffusion``
+    the pre-processor keeps the per-episode ``camera.*`` calibration (LeRobot's reloaded pipeline drops it).
+    """
+
+    def __init__(self, path: str | Path, device: str | torch.device = "cpu") -> None:
+        from lerobot.configs.policies import PreTrainedConfig
+        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+        from lerobot.utils.import_utils import register_third_party_plugins
+
+        register_third_party_plugins()  # lerobot_policy_* distributions (e.g. argus_diffusion)
+        path = Path(path)
+        if not (path / "config.json").is_file():
+            raise ValueError(f"policy_path must be a LeRobot pretrained_model directory (config.json, model.safetensors); got {str(path)!r}")
+        cfg = PreTrainedConfig.from_pretrained(path)
+        cfg.device = str(device)
+        self.policy = get_policy_class(cfg.type).from_pretrained(path, config=cfg).eval()
+        self.pre, self.post = make_pre_post_processors(cfg, pretrained_path=str(path))
+        if cfg.type == "argus_diffusion":
+            from lerobot_policy_argus.processor_argus_diffusion import batch_to_transition_with_calibration
+
+            self.pre.to_transition = batch_to_transition_with_calibration
+        self.depth_scale = 1000.0 if getattr(cfg, "depth_unit", "mm") == "mm" else 1.0
+        self.config = cfg
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    @torch.no_grad()
+    def select_action(self, observation: Mapping[str, Any]) -> torch.Tensor:
+        obs = dict(observation)
+        for k in [k for k in obs if k.startswith("observation.depth.")]:
+            obs[k] = obs[k] * self.depth_scale
+        return self.post(self.policy.select_action(self.pre(obs)))
+
+
+def evaluate_lerobot(cfg: Mapping[str, Any]):
+    """``eval.py policy_path=<pretrained_model>``: a LeRobot policy (lerobot-train's output) in the benchmark."""
+    device = resolve_device(str(cfg["device"]))
+    policy = LeRobotPolicy(cfg["policy_path"], device)
+    size = (policy.config.input_features.get("observation.images.cam0") or next(iter(policy.config.input_features.values()))).shape[-1]
+    return run_benchmark(policy, cfg["env"], int(size), cfg["out_dir"], str(cfg.get("method") or policy.config.type), device,
+                         bool(cfg.get("progress", True)), {"policy_path": str(cfg["policy_path"]), "eval_seed": int(cfg["env"]["seed"])})
+
+
 def evaluate_checkpoint(cfg: Mapping[str, Any]):
-    """``eval.py``: checkpoint (or ``expert=true``) -> benchmark table in ``cfg.out_dir``."""
+    """``eval.py``: checkpoint (or ``expert=true``, or a LeRobot ``policy_path``) -> benchmark table in ``cfg.out_dir``."""
     if cfg.get("expert"):
         return evaluate_expert(cfg)
+    if cfg.get("policy_path"):
+        return evaluate_lerobot(cfg)
     if not cfg.get("checkpoint"):
         raise ValueError("checkpoint must be given (checkpoint=<run>/checkpoints/last.pt), or expert=true; got none")
     device = resolve_device(str(cfg["device"]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from conftest import compose_train
@@ -77,3 +78,13 @@ def test_argus_diffusion_plugin_trains_with_lerobot_train_and_acts(bench_dataset
     fixed.reset()
     torch.manual_seed(0)
     torch.testing.assert_close(a, fixed.select_action(dict(obs)))  # the file gives the same view as the dataset's calibration
+    # the benchmark evaluates the LeRobot policy through the same batched loop (eval.py policy_path=...)
+    ev = tmp_path / "eval"
+    r = subprocess.run([sys.executable, "eval.py", f"policy_path={saved}", "env.regions=[a]", "env.episodes_per_region=2",
+                        "env.max_steps=3", "device=cpu", "progress=false", "env.videos_per_region=0", f"hydra.run.dir={ev}"],
+                       capture_output=True, text=True, timeout=600, cwd=Path(__file__).resolve().parents[2])
+    assert r.returncode == 0, r.stderr[-3000:]
+    import json
+
+    res = json.loads((ev / "results.json").read_text())
+    assert res["method"] == "argus_diffusion" and len(res["episodes"]) == 2 and all(e["steps"] == 3 for e in res["episodes"])
