@@ -50,7 +50,7 @@ def test_argus_diffusion_plugin_trains_with_lerobot_train_and_acts(bench_dataset
     saved = out / "checkpoints" / "000002" / "pretrained_model"
     from safetensors.torch import load_file
 
-    assert not any(k.startswith("argus.") for k in load_file(str(saved / "model.safetensors")))
+    assert not any(k.startswith("renderer.") for k in load_file(str(saved / "model.safetensors")))
 
     import lerobot_policy_argus  # noqa: F401 - registers argus_diffusion
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -88,3 +88,24 @@ def test_argus_diffusion_plugin_trains_with_lerobot_train_and_acts(bench_dataset
 
     res = json.loads((ev / "results.json").read_text())
     assert res["method"] == "argus_diffusion" and len(res["episodes"]) == 2 and all(e["steps"] == 3 for e in res["episodes"])
+
+
+def test_argus_processor_step_renders_what_the_policy_renders(bench_dataset_root):
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.processor import DataProcessorPipeline
+    from lerobot.processor.converters import transition_to_batch
+
+    from lerobot_policy_argus import CANONICAL_KEY, ArgusCanonicalViewStep
+    from lerobot_policy_argus.canonical import ArgusViewSettings, CanonicalRenderer
+    from lerobot_policy_argus.processor_argus_diffusion import batch_to_transition_with_calibration
+
+    item = LeRobotDataset("argus/bench", root=bench_dataset_root)[3]
+    batch = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor) and k.startswith(("observation.", "camera."))}
+    step = ArgusCanonicalViewStep(canonical_image_size=[48, 48])
+    pipe = DataProcessorPipeline(steps=[step], to_transition=batch_to_transition_with_calibration, to_output=transition_to_batch)
+    out = pipe(dict(batch))
+    want = CanonicalRenderer(ArgusViewSettings(canonical_image_size=[48, 48]))(batch)[CANONICAL_KEY]
+    assert out[CANONICAL_KEY].shape == (1, 3, 48, 48) and float(out[CANONICAL_KEY].amax()) > 0.1
+    torch.testing.assert_close(out[CANONICAL_KEY], want)
+    assert step.get_config()["canonical_image_size"] == [48, 48]

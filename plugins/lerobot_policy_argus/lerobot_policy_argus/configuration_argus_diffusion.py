@@ -9,16 +9,16 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 
-CANONICAL_KEY = "observation.images.canonical"
+from lerobot_policy_argus.canonical import CANONICAL_KEY, ArgusViewSettings
 
 
 @PreTrainedConfig.register_subclass("argus_diffusion")
 @dataclass
-class ArgusDiffusionConfig(DiffusionConfig):
+class ArgusDiffusionConfig(DiffusionConfig, ArgusViewSettings):
     """The raw cameras (RGB, depth maps, calibration) go through ARGUS; the diffusion head sees only the
     canonical view (``observation.images.canonical``) and the state.
 
-    ARGUS settings: ``cameras``; ``reconstruction`` ("depth": sensor depth, or VGGT weights: a file, an
+    ARGUS settings (:class:`~lerobot_policy_argus.canonical.ArgusViewSettings`): ``cameras``; ``reconstruction`` ("depth": sensor depth, or VGGT weights: a file, an
     exported directory or a hub id); the canonical camera framing ``canonical_box`` from
     ``canonical_direction`` (azimuth, elevation) with ``canonical_fov_deg`` and ``canonical_margin`` at
     ``canonical_image_size``; ``workspace`` crop; ``splat_radius_m``. ``depth_unit``: the unit depth maps
@@ -26,17 +26,6 @@ class ArgusDiffusionConfig(DiffusionConfig):
     (``python -m argus.calibration`` format), used when a batch carries no ``camera.*`` keys.
     """
 
-    cameras: list[str] = field(default_factory=lambda: ["cam0", "cam1"])
-    reconstruction: str = "depth"
-    canonical_box: list[list[float]] = field(default_factory=lambda: [[0.36, -0.2, 0.0], [0.64, 0.2, 0.12]])
-    canonical_direction: list[float] = field(default_factory=lambda: [90.0, 55.0])
-    canonical_image_size: list[int] = field(default_factory=lambda: [72, 72])
-    canonical_fov_deg: float = 45.0
-    canonical_margin: float = 0.08
-    workspace: list[list[float]] | None = field(default_factory=lambda: [[0.28, -0.28, -0.02], [0.72, 0.28, 0.4]])
-    splat_radius_m: float | None = 0.008
-    depth_unit: str = "mm"
-    calibration_file: str | None = None
     # the canonical view is rendered in [0, 1]; no dataset statistics exist for it
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=lambda: {
         "VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.MIN_MAX, "ACTION": NormalizationMode.MIN_MAX})
