@@ -172,6 +172,7 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
             "config_hash": ckpt.get("config_hash") or (config_hash(train_cfg) if train_cfg else None),
             "train_task": train_cfg.get("task_name"), "train_seed": train_cfg.get("seed"),
             "train_dataset": {k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},
+            "train_demos": (((train_cfg.get("dataset") or {}).get("generate")) or {}).get("episodes"),
             "eval_seed": int(cfg["env"]["seed"])}
     return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
                          bool(cfg.get("progress", True)), meta)

@@ -2,7 +2,7 @@
 
     python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
         [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_argus_features, dp_argus_learned_camera) [jobs=1] [experiment=cpu] \
-        [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
+        [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
     python -m policies.study curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
     python -m argus.bench.report study      # docs/results.md + chart (+ learning curves) from the cell files
 
@@ -19,6 +19,8 @@ reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json
 - ``experiment=cpu`` keeps a weights-only checkpoint every 500 steps (``keep_freq``); ``curves``
   evaluates each in the five regions into ``<...>/<method>/curve/seed<S>_step<N>.json`` (success vs
   dataset passes, the paper's efficiency plot).
+- ``demos=25,50,100``: the same cells on datasets of N demonstrations (generated once each), filed
+  under ``<task>/<regime>-<N>demos/``; the report plots success vs demonstrations.
 - The same grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
   preprocess=none,argus,kyc,vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
 """
@@ -60,24 +62,41 @@ class StudyCell:
     regime: str
     method: str
     seed: int
+    demos: int | None = None  # None: the experiment's dataset; N: a dataset of N demonstrations (efficiency)
+
+    @property
+    def label(self) -> str:
+        """The regime's name in results/: ``fixed``, or ``fixed-50demos`` for a demonstration-count cell."""
+        return self.regime if self.demos is None else f"{self.regime}-{self.demos}demos"
 
     def results_file(self, results_dir: str | Path) -> Path:
-        return cell_path(results_dir, self.task, self.regime, self.method, self.seed)
+        return cell_path(results_dir, self.task, self.label, self.method, self.seed)
 
     def run_dir(self, runs_dir: str | Path) -> Path:
-        return Path(runs_dir) / self.task / self.regime / self.method / f"seed{self.seed}"
+        return Path(runs_dir) / self.task / self.label / self.method / f"seed{self.seed}"
+
+    def dataset_overrides(self) -> list[str]:
+        if self.demos is None:
+            return []
+        return [f"dataset.generate.episodes={self.demos}",
+                f"dataset.root=${{paths.data_dir}}/bench_{self.task}_{self.regime}_cpu64_{self.demos}demos"]
 
     def command(self, experiment: str, runs_dir: str | Path, results_dir: str | Path, extra: Sequence[str] = ()) -> list[str]:
         run = self.run_dir(runs_dir)
         resume = ["resume=true"] if (run / "checkpoints" / "last.pt").exists() else []
         return [sys.executable, str(TRAIN_SCRIPT), f"experiment={experiment}", *METHODS[self.method],
-                f"dataset.task={self.task}", f"dataset.regime={self.regime}", f"seed={self.seed}", f"method={self.method}",
-                "final_eval.enabled=true", "final_eval.publish=true", f"paths.results_dir={results_dir}",
+                f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(), f"seed={self.seed}",
+                f"method={self.method}", "final_eval.enabled=true", f"final_eval.results_file={self.results_file(results_dir)}",
                 f"hydra.run.dir={run}", "progress=false", *resume, *extra]
 
 
-def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], seeds: Sequence[int]) -> list[StudyCell]:
-    """The cells, seed-major (all methods of seed 0 first: a partial study is a complete table)."""
+def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], seeds: Sequence[int],
+         demos: Sequence[int | None] = (None,)) -> list[StudyCell]:
+    """The cells, seed-major (all methods of seed 0 first: a partial study is a complete table);
+    ``demos``: dataset sizes (None = the experiment's own), for the success-vs-demonstrations curve."""
+    bad = [d for d in demos if d is not None and int(d) < 1]
+    if bad:
+        raise ValueError(f"demos must be positive demonstration counts; got {bad}")
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"methods must be among {sorted(METHODS)}; got {unknown}")
@@ -88,7 +107,8 @@ def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], s
         bad = [v for v in vals if v not in ok]
         if bad:
             raise ValueError(f"{name} must be among {sorted(ok)}; got {bad}")
-    return [StudyCell(t, r, m, int(s)) for s in seeds for t in tasks for r in regimes for m in methods]
+    return [StudyCell(t, r, m, int(s), None if d is None else int(d))
+            for s in seeds for d in demos for t in tasks for r in regimes for m in methods]
 
 
 def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequence[str] = ()) -> None:
@@ -98,10 +118,14 @@ def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequenc
     from policies.build import open_dataset_meta
     from policies.cache import config_dir
 
-    for task, regime in sorted({(c.task, c.regime) for c in cells}):
+    seen = set()
+    for c in cells:
+        if (c.task, c.regime, c.demos) in seen:
+            continue
+        seen.add((c.task, c.regime, c.demos))
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={task}", f"dataset.regime={regime}",
-                                              *[o for o in extra if o.startswith(("dataset", "paths."))]])
+            cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={c.task}", f"dataset.regime={c.regime}",
+                                              *c.dataset_overrides(), *[o for o in extra if o.startswith(("dataset", "paths."))]])
         open_dataset_meta(cfg.dataset)
 
 
@@ -182,7 +206,7 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
 
 
 def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
-    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(DEFAULT_METHODS), "seeds": "0", "jobs": "1",
+    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(DEFAULT_METHODS), "seeds": "0", "demos": "", "jobs": "1",
            "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false"}
     argv = list(argv)
     extra: list[str] = []
@@ -211,7 +235,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             seeds, jobs = [int(s) for s in split(own["seeds"])], int(own["jobs"])
         except ValueError:
             raise ValueError(f"seeds and jobs must be integers; got seeds={own['seeds']!r} jobs={own['jobs']!r}") from None
-        cells = grid(split(own["tasks"]), split(own["regimes"]), split(own["methods"]), seeds)
+        try:
+            demos = [int(d) for d in split(own["demos"])] or [None]
+        except ValueError:
+            raise ValueError(f"demos must be integers (e.g. demos=25,50,100); got {own['demos']!r}") from None
+        cells = grid(split(own["tasks"]), split(own["regimes"]), split(own["methods"]), seeds, demos)
         dry = own["dry_run"].lower() in ("1", "true", "yes")
         if curves:
             cur = run_curves(cells, own["runs_dir"], own["results_dir"], jobs=jobs, dry_run=dry)

@@ -31,7 +31,7 @@ import numpy as np
 from argus.bench.cameras import REGIONS
 from argus.bench.evaluate import EvalResult, markdown_table
 
-__all__ = ["Cell", "cell_path", "curves_figure", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "study_figure", "study_markdown", "study_report"]
+__all__ = ["Cell", "cell_path", "curves_figure", "demos_figure", "demos_points", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "study_figure", "study_markdown", "study_report"]
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 
@@ -295,11 +295,62 @@ def curves_markdown(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, 
     return "\n".join(lines) + "\n"
 
 
+_DEMOS = re.compile(r"^(.+)-(\d+)demos$")
+
+
+def demos_points(cells: Sequence[Cell]) -> dict[tuple[str, str, str], list[tuple[int, float, float]]]:
+    """Success vs demonstrations: ``{(task, regime, method): [(demos, mean %, s.e. %), ...]}`` from the cells
+    of ``<regime>-<N>demos`` plus the regime's own cell (its demonstration count from the results file);
+    only groups with two or more sizes."""
+    groups: dict[tuple[str, str, str], dict[int, list[Cell]]] = {}
+    for c in cells:
+        m = _DEMOS.match(c.regime)
+        base, n = (m.group(1), int(m.group(2))) if m else (c.regime, (c.result.timing or {}).get("train_demos"))
+        if n is None:
+            continue
+        groups.setdefault((c.task, base, c.method), {}).setdefault(int(n), []).append(c)
+    out = {}
+    for key, by_n in sorted(groups.items()):
+        if len(by_n) < 2:
+            continue
+        pts = []
+        for n, cs in sorted(by_n.items()):
+            r = _rows(cs)[0]
+            pts.append((n, r.mean, r.mean_se))
+        out[key] = pts
+    return out
+
+
+def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float, float]]], out: str | Path) -> Path:
+    """Mean success over the regions vs the number of demonstrations, one line per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = sorted({(t, r) for t, r, _ in points})
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.4), squeeze=False)
+    for ax, (task, regime) in zip(axes[0], panels):
+        for (t, r, m), pts in sorted(points.items(), key=lambda kv: _method_key(kv[0][2])):
+            if (t, r) == (task, regime):
+                ax.errorbar([p[0] for p in pts], [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=2,
+                            label=METHOD_LABELS.get(m, m))
+        ax.set_xscale("log")
+        ax.set_xlabel("demonstrations")
+        ax.set_ylabel("success, mean of (a)-(e) (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title(f"{task}, {regime} regime")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return _save(fig, out)
+
+
 README_START, README_END = "<!-- study:start (python -m argus.bench.report study) -->", "<!-- study:end -->"
 
 
 def headline_markdown(cells: Sequence[Cell], details: str = "docs/results.md") -> str:
     """The README's table: mean success over the five regions (+- s.e.), methods x (task, regime)."""
+    cells = [c for c in cells if not _DEMOS.match(c.regime)]  # demonstration-count cells: docs/results.md only
     cols = sorted({(c.task, c.regime) for c in cells})
     by = {col: {r.method: r for r in _rows([c for c in cells if (c.task, c.regime) == col])} for col in cols}
     methods = sorted({m for rows in by.values() for m in rows}, key=_method_key)
@@ -325,6 +376,13 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
     if curves:
         cpng = curves_figure(curves, out.with_name(out.stem + "_curves.png"))
         md += "\n" + curves_markdown(curves, cpng.name)
+    demos = demos_points(cells)
+    if demos:
+        dpng = demos_figure(demos, out.with_name(out.stem + "_demos.png"))
+        md += "\n## Success vs demonstrations\n\n" + f"![success vs demonstrations]({dpng.name})\n\n"
+        md += "| task, regime | method | demonstrations: success % |\n|---|---|---|\n" + "".join(
+            f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | " + ", ".join(f"{n}: {y:.0f} ± {e:.0f}" for n, y, e in pts) + " |\n"
+            for (t, r, m), pts in demos.items())
     out.write_text(md)
     if readme is not None:
         text = Path(readme).read_text()

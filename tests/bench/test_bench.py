@@ -550,6 +550,25 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
         cell_path(tmp_path, "pick_place", "fixed", "../x", 0)
 
 
+def test_success_vs_demonstrations_from_cells(tmp_path):
+    from argus.bench.evaluate import EvalResult
+    from argus.bench.report import cell_path, demos_points, headline_markdown, load_cells, main
+
+    for regime, per_region, demos in (("diverse-25demos", 2, None), ("diverse-100demos", 6, None), ("diverse", 8, 400)):
+        r = EvalResult("pick_place", "dp_argus", 10, {g: per_region for g in "abcde"},
+                       timing={} if demos is None else {"train_demos": demos})
+        f = cell_path(tmp_path, "pick_place", regime, "dp_argus", 0)
+        f.parent.mkdir(parents=True)
+        f.write_text(r.to_json())
+    cells = load_cells(tmp_path)
+    pts = demos_points(cells)
+    assert pts == {("pick_place", "diverse", "dp_argus"): [(25, 20.0, 0.0), (100, 60.0, 0.0), (400, 80.0, 0.0)]}
+    assert "25demos" not in headline_markdown(cells)  # the README table keeps the regimes only
+    assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'results.md'}", "readme="]) == 0
+    assert "| pick_place, diverse | DP + ARGUS (canonical view) | 25: 20 ± 0, 100: 60 ± 0, 400: 80 ± 0 |" in (tmp_path / "results.md").read_text()
+    assert (tmp_path / "results_demos.png").exists()
+
+
 def test_camera_offset_from_the_fixed_pair():
     from argus.bench.cameras import FIXED_POSES, CameraPose
     from argus.bench.report import camera_offset_deg

@@ -18,7 +18,14 @@ def test_grid_order_and_bad_names():
         grid(["pick_place"], ["fixed"], ["dp_foo"], [0])
     with pytest.raises(ValueError, match="regimes must be among"):
         grid(["pick_place"], ["sideways"], ["dp_none"], [0])
-    assert main(["seeds=x"]) == 2 and main(["colour=red"]) == 2
+    assert main(["seeds=x"]) == 2 and main(["colour=red"]) == 2 and main(["demos=many"]) == 2
+    small = grid(["pick_place"], ["diverse"], ["dp_argus"], [0], demos=[25, None])
+    assert [c.label for c in small] == ["diverse-25demos", "diverse"]
+    cmd = small[0].command("cpu", "runs", "results")
+    assert "dataset.generate.episodes=25" in cmd and "final_eval.results_file=results/pick_place/diverse-25demos/dp_argus/seed0.json" in cmd
+    assert any(a.startswith("dataset.root=") and a.endswith("_25demos") for a in cmd)
+    with pytest.raises(ValueError, match="demos must be positive"):
+        grid(["pick_place"], ["diverse"], ["dp_argus"], [0], demos=[0])
 
 
 def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
