@@ -11,9 +11,10 @@ into ``info.json`` with the features. The file::
     cameras:
       cam0: {K: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], T_world_cam: [[...], [...], [...], [0, 0, 0, 1]], image_size: [H, W]}
 
-Per camera, K may also come as OpenCV's calibration YAML (``camera_matrix: {rows, cols, data}`` or a
-3x3 list, ``image_width``, ``image_height``) or ROS ``camera_info`` (``K``/``k`` flat 9, ``width``,
-``height``); the extrinsic as ``T_world_cam`` (4x4, camera-to-world, OpenCV axes) or ``translation`` +
+Per camera, K (the native ``K`` 3x3 in ARGUS's convention, pixel centres at +0.5) may also come as
+OpenCV's calibration YAML (``camera_matrix: {rows, cols, data}`` or a 3x3 list, ``image_width``,
+``image_height``) or ROS ``camera_info`` (``K``/``k`` flat 9, ``width``, ``height``), whose integer pixel
+centres are shifted by +0.5; the extrinsic as ``T_world_cam`` (4x4, camera-to-world, OpenCV axes) or ``translation`` +
 ``quaternion_xyzw``. K is rescaled when the dataset's images are a pure rescale of the calibration's
 (pixel centres at +0.5, as everywhere in ARGUS). Bad input exits with one line (code 2) and writes nothing.
 
@@ -70,8 +71,13 @@ def _camera(name: str, c: Mapping[str, Any]) -> CameraCalibration:
     where = f"cameras.{name}"
     if not isinstance(c, Mapping):
         raise ValueError(f"{where} must be a mapping with K and T_world_cam; got {type(c).__name__}")
-    if "K" in c or "k" in c or "camera_matrix" in c:
-        K = _matrix(c.get("K", c.get("k", c.get("camera_matrix"))), (3, 3), f"{where}.K")
+    if "camera_matrix" in c or "k" in c or ("K" in c and np.asarray(c["K"], dtype=object).ndim == 1):
+        # OpenCV / ROS intrinsics put pixel centres at integers; ARGUS at +0.5 (CONVENTIONS.md)
+        K = _matrix(c.get("camera_matrix", c.get("k", c.get("K"))), (3, 3), f"{where}.K")
+        K[0, 2] += 0.5
+        K[1, 2] += 0.5
+    elif "K" in c:
+        K = _matrix(c["K"], (3, 3), f"{where}.K")
     else:
         raise ValueError(f"{where} must give K (3x3), camera_matrix (OpenCV) or K/k (ROS camera_info, 9 numbers)")
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:

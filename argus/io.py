@@ -52,10 +52,15 @@ def read_frames(dataset: Any, keys: list[str], rows: Any = None) -> dict[str, An
     plain = [k for k in keys if k not in video]
     cols = dataset.hf_dataset.select(rows.tolist()).with_format("numpy")
     out: dict[str, Any] = {}
+    want = str(getattr(dataset, "depth_output_unit", "m"))
     for k in plain:
         a = np.asarray(cols[k])
-        if k.startswith("observation.depth.") and a.ndim == 4 and a.shape[-1] == 1:
-            a = a[..., 0]  # (N, H, W, 1) depth images -> (N, H, W)
+        if k.startswith("observation.depth."):
+            if a.ndim == 4 and a.shape[-1] == 1:
+                a = a[..., 0]  # (N, H, W, 1) depth images -> (N, H, W)
+            stored = str(((dataset.meta.features[k].get("info") or {}).get("depth_unit")) or "m")
+            if stored != want:  # parquet holds the stored unit; convert to the one the dataset was opened with
+                a = a.astype(np.float32) * {("m", "mm"): 1000.0, ("mm", "m"): 1e-3}[(stored, want)]
         out[k] = a
     if video:
         ep = np.asarray(cols["episode_index"])

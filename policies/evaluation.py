@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -127,8 +128,10 @@ class LeRobotPolicy:
         self.depth_scale = 1000.0 if getattr(cfg, "depth_unit", "mm") == "mm" else 1.0
         self.config = cfg
 
-    def reset(self) -> None:
+    def reset(self, seeds: list[int] | None = None) -> None:
         self.policy.reset()
+        if seeds is not None:  # LeRobot policies sample from the global RNG: seed it from the wave's episodes
+            torch.manual_seed(int(np.random.SeedSequence([int(x) for x in seeds]).generate_state(1)[0]))
 
     @torch.no_grad()
     def select_action(self, observation: Mapping[str, Any]) -> torch.Tensor:
@@ -142,7 +145,11 @@ def evaluate_lerobot(cfg: Mapping[str, Any]):
     """``eval.py policy_path=<pretrained_model>``: a LeRobot policy (lerobot-train's output) in the benchmark."""
     device = resolve_device(str(cfg["device"]))
     policy = LeRobotPolicy(cfg["policy_path"], device)
-    size = (policy.config.input_features.get("observation.images.cam0") or next(iter(policy.config.input_features.values()))).shape[-1]
+    cams = [k for k in policy.config.input_features if k.startswith("observation.images.") and not k.endswith(".canonical")]
+    if not cams:
+        raise ValueError(f"policy_path {cfg['policy_path']}: the policy takes no raw camera (observation.images.cam0/cam1) "
+                         f"the benchmark can render; its inputs are {sorted(policy.config.input_features)}")
+    size = policy.config.input_features[cams[0]].shape[-1]
     return run_benchmark(policy, cfg["env"], int(size), cfg["out_dir"], str(cfg.get("method") or policy.config.type), device,
                          bool(cfg.get("progress", True)), {"policy_path": str(cfg["policy_path"]), "eval_seed": int(cfg["env"]["seed"])})
 
@@ -152,6 +159,9 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     if cfg.get("expert"):
         return evaluate_expert(cfg)
     if cfg.get("policy_path"):
+        if cfg.get("checkpoint"):
+            raise ValueError(f"give checkpoint= (this project's) or policy_path= (LeRobot's), not both; got "
+                             f"{cfg['checkpoint']} and {cfg['policy_path']}")
         return evaluate_lerobot(cfg)
     if not cfg.get("checkpoint"):
         raise ValueError("checkpoint must be given (checkpoint=<run>/checkpoints/last.pt), or expert=true; got none")

@@ -30,6 +30,7 @@ import numpy as np
 
 from argus.bench.cameras import REGIONS
 from argus.bench.evaluate import EvalResult, markdown_table
+from argus.io import atomic_write_text
 
 __all__ = ["Cell", "cell_path", "curves_figure", "demos_figure", "demos_points", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "study_figure", "study_markdown", "study_report"]
 
@@ -383,7 +384,7 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         md += "| task, regime | method | demonstrations: success % |\n|---|---|---|\n" + "".join(
             f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | " + ", ".join(f"{n}: {y:.0f} ± {e:.0f}" for n, y, e in pts) + " |\n"
             for (t, r, m), pts in demos.items())
-    out.write_text(md)
+    atomic_write_text(md, out)
     if readme is not None:
         text = Path(readme).read_text()
         if README_START not in text or README_END not in text:
@@ -391,7 +392,7 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         head, rest = text.split(README_START, 1)
         _, tail = rest.split(README_END, 1)
         block = f"{README_START}\n{headline_markdown(cells, out.as_posix())}\n\n![success per region]({png.as_posix()})\n{README_END}"
-        Path(readme).write_text(head + block + tail)
+        atomic_write_text(head + block + tail, readme)
     return out, png
 
 

@@ -124,7 +124,10 @@ class VGGTReconstruction(Reconstruction):
             config = d / "config.json" if config is None else config
             meta = d / "argus_vggt.json"
             if image_width is None and meta.is_file():
-                image_width = int(json.loads(meta.read_text())["image_width"])
+                stored = json.loads(meta.read_text()).get("image_width")
+                if not isinstance(stored, int) or stored <= 0:
+                    raise ValueError(f"{meta} must give the model's input width (image_width, a positive int); got {stored!r}")
+                image_width = stored
             weights = d / "model.safetensors"
         image_width = 518 if image_width is None else image_width
         if points_from not in ("depth", "point_head"):

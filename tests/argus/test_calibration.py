@@ -60,8 +60,8 @@ def test_formats_agree_and_intrinsics_rescale(tmp_path):
     _, a = load_calibration_file(_write(tmp_path / "a.yaml", {"cam0": native}))
     _, b = load_calibration_file(_write(tmp_path / "b.yaml", {"cam0": opencv}))
     _, c = load_calibration_file(_write(tmp_path / "c.yaml", {"cam0": ros}))
-    for x in (b, c):
-        np.testing.assert_allclose(x["cam0"]["K"], a["cam0"]["K"])
+    for x in (b, c):  # OpenCV / ROS centres at integers: +0.5 in ARGUS's convention
+        np.testing.assert_allclose(x["cam0"]["K"], np.asarray(a["cam0"]["K"]) + [[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]])
         np.testing.assert_allclose(x["cam0"]["T_world_cam"], a["cam0"]["T_world_cam"], atol=1e-12)
         assert x["cam0"]["image_size"] == (96, 128)
     # half the resolution: focal lengths and principal point (centres at +0.5) halve

@@ -66,15 +66,18 @@ def test_depth_terms_closed_form():
     valid = torch.ones(2, 3, 16, 16, dtype=torch.bool)
     one = torch.ones(2, 3, 16, 16)
     conf, reg = regression_loss(gt + 0.1, gt, valid, one, valid_range=0)
-    assert float(conf) == pytest.approx(2 * 0.1, rel=1e-4) and float(reg) == pytest.approx(2 * 0.1, rel=1e-4)
-    conf, _ = regression_loss(gt, gt, valid, one * math.e, valid_range=0)  # -0.2 log e per frame group
-    assert float(conf) == pytest.approx(2 * -0.2, rel=1e-4)
+    assert float(conf) == pytest.approx(0.1, rel=1e-4) and float(reg) == pytest.approx(0.1, rel=1e-4)
+    conf, _ = regression_loss(gt, gt, valid, one * math.e, valid_range=0)  # -0.2 log e
+    assert float(conf) == pytest.approx(-0.2, rel=1e-4)
+    few = torch.zeros_like(valid)
+    few[0, 0, 0, :50] = True  # fewer than 100 valid pixels: no loss
+    assert float(regression_loss(gt + 1.0, gt, few, one)[0]) == 0.0
     # the gradient term sees only the residual's variation: a constant shift costs nothing, noise does
     assert float(gradient_loss_multi_scale(gt + 0.3, gt, valid)) == pytest.approx(0.0, abs=1e-6)
     assert float(gradient_loss_multi_scale(gt + 0.1 * torch.randn_like(gt), gt, valid)) > 0.01
     # the 0.98 quantile cut drops an outlier that would dominate the mean
     bad = gt + 0.1 * torch.rand_like(gt)  # residuals in [0, 0.1] (distinct: the cut is at a quantile value)
-    bad[0, 1, 0, :10] += 1000.0  # 10 outliers among the 1024 pixels of the frames after the first
+    bad[0, 1, 0, :10] += 1000.0  # 10 outliers among the 1536 valid pixels
     conf_cut, _ = regression_loss(bad, gt, valid, one)
     conf_all, _ = regression_loss(bad, gt, valid, one, valid_range=0)
     assert float(conf_cut) < 0.2 < 5 < float(conf_all)
@@ -162,5 +165,7 @@ def test_finetune_bad_input(synthetic_data_dir, tmp_path):
     finetune(_cfg(root, tmp_path / "c", steps=2, evaluate=False, export=False))
     other = json.loads(TINY.read_text()) | {"mlp_ratio": 2.0}
     (tmp_path / "other.json").write_text(json.dumps(other))
+    with pytest.raises(ValueError, match="another configuration"):
+        finetune(_cfg(root, tmp_path / "c", steps=4, resume=True, batch_size=2))
     with pytest.raises(ValueError, match=r"another VGGT config \(differs in \[.mlp_ratio."):
-        finetune(_cfg(root, tmp_path / "c", steps=4, resume=True, **{"model.config": str(tmp_path / "other.json")}))
+        finetune(_cfg(root, tmp_path / "c", steps=2, resume=True, evaluate=False, export=False, **{"model.config": str(tmp_path / "other.json")}))

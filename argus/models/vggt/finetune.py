@@ -172,6 +172,16 @@ def _episodes(root: str, every: int) -> tuple[list[int], list[int]]:
     return [e for e in range(n) if e not in set(held)], held
 
 
+def _run_hash(cfg: Mapping[str, Any]) -> str:
+    """What an exact resume must keep: everything but where output goes, logging, evaluation and device."""
+    import hashlib
+
+    keep = {k: v for k, v in cfg.items() if k not in ("output_dir", "resume", "log_freq", "save_freq", "evaluate", "export",
+                                                      "device", "stop_after")}
+    keep["model"] = {k: v for k, v in dict(cfg.get("model") or {}).items() if k != "config"}  # config: compared key by key
+    return hashlib.sha256(json.dumps(keep, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """Run (or resume) one training as configured (the resolved ``configs/vggt_finetune.yaml``)."""
     out_dir = Path(str(cfg["output_dir"]))
@@ -216,6 +226,9 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         if ck.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"checkpoint {ckpt_path} is not a VGGT fine-tuning checkpoint ({ck.get('format')!r})")
+        if ck.get("run_hash") not in (None, _run_hash(cfg)):
+            raise ValueError(f"checkpoint {ckpt_path} was trained with another configuration (data, views, loss, optim, "
+                             "batch_size, steps or seed differ); resume needs the same, or use another output_dir")
         if ck["model_config"] != model_cfg:
             diff = sorted(k for k in set(ck["model_config"]) | set(model_cfg) if ck["model_config"].get(k) != model_cfg.get(k))
             raise ValueError(f"checkpoint {ckpt_path} is of another VGGT config (differs in {diff}): "
@@ -238,7 +251,7 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
         atomic_torch_save({"format": CHECKPOINT_FORMAT, "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
                            "model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
                            "ema": ema.state_dict() if ema is not None else None, "rng": {"torch": torch.get_rng_state()},
-                           "model_config": model_cfg, "seconds": seconds + time.perf_counter() - t0,
+                           "model_config": model_cfg, "run_hash": _run_hash(cfg), "seconds": seconds + time.perf_counter() - t0,
                            "config": json.loads(json.dumps(cfg, default=str))}, ckpt_path)
 
     log.info("VGGT %.2fM parameters (%.2fM trained; frozen: %s), %d training samples, %s held out", 

@@ -9,10 +9,10 @@ first camera's frame and divided by the mean distance of the valid points of all
   (quaternion) and field of view weighted 1, 1, 0.5; samples whose first frame has <= 100 valid
   pixels are left out.
 - depth (and the point map, off by default): the confidence-weighted residual ``|r| c - alpha log c``
-  (alpha 0.2, c >= 1 from the head's ``expp1``) plus the plain residual ``|r|``, over valid pixels, the
-  first frame and the others averaged separately, each per-pixel array cut at its 0.98 quantile
-  (``valid_range``) when it holds more than 1000 values; plus the gradient-matching term on the
-  masked residual at strides 1, 2, 4, 8 (no confidence), averaged over the strides.
+  (alpha 0.2, c >= 1 from the head's ``expp1``) plus the plain residual ``|r|``, over the valid pixels of
+  all frames (zero below 100), each per-pixel array cut at its 0.98 quantile (``valid_range``) when it
+  holds more than 1000 values; plus the gradient-matching term on the masked residual at strides
+  1, 2, 4, 8 (no confidence), averaged over the strides.
 - total = 5 camera + 1 depth (+ point), configurable.
 """
 
@@ -89,34 +89,28 @@ def camera_loss(
 
 def _quantile_filter(x: Tensor, q: float, min_kept: int = 1000) -> Tensor:
     """The official ``filter_by_quantile``: with more than ``min_kept`` values, clamp at 100 and keep those
-    below the ``q`` quantile (if more than ``min_kept`` remain); ``q <= 0`` keeps all."""
+    below the ``q`` quantile (nearest rank), if more than ``min_kept`` remain; ``q <= 0`` keeps all."""
     if q <= 0 or x.numel() <= min_kept:
         return x
     x = x.clamp(max=100)
-    k = max(1, min(x.numel(), round(q * x.numel())))
+    k = int(round(q * (x.numel() - 1))) + 1
     thr = torch.kthvalue(x.detach().flatten(), k).values
     kept = x[x < thr]
     return kept if kept.numel() > min_kept else x
 
 
 def regression_loss(pred: Tensor, gt: Tensor, valid: Tensor, conf: Tensor, alpha: float = 0.2, gamma: float = 1.0,
-                    valid_range: float = 0.98) -> tuple[Tensor, Tensor]:
-    """Confidence-weighted ``gamma |r| c - alpha log c`` and plain ``|r|`` (``pred``/``gt`` ``[B, S, H, W, C]``,
-    ``valid``/``conf`` ``[B, S, H, W]``, ``r`` the L2 error over C): each averaged over the first frame
-    and over the others separately (after the quantile cut), then summed. Returns (conf loss, reg loss)."""
-    confs, regs = [], []
-    for sl in (slice(0, 1), slice(1, None)):
-        m = valid[:, sl]
-        if not bool(m.any()):
-            continue
-        r = (gt[:, sl][m] - pred[:, sl][m]).norm(dim=-1)
-        c = conf[:, sl][m]
-        confs.append(_quantile_filter(gamma * r * c - alpha * torch.log(c), valid_range).mean())
-        regs.append(_quantile_filter(r, valid_range).mean())
-    if not confs:
+                    valid_range: float = 0.98, min_valid: int = 100) -> tuple[Tensor, Tensor]:
+    """Confidence-weighted ``gamma |r| c - alpha log c`` and plain ``|r|`` over the valid pixels of all frames
+    (``pred``/``gt`` ``[B, S, H, W, C]``, ``valid``/``conf`` ``[B, S, H, W]``, ``r`` the L2 error over C), each
+    averaged after the quantile cut; fewer than ``min_valid`` valid pixels give zero. Returns (conf, reg)."""
+    if int(valid.sum()) < min_valid:
         zero = 0.0 * (pred.sum() + conf.sum())
         return zero, zero
-    return torch.stack(confs).sum(), torch.stack(regs).sum()
+    r = (gt[valid] - pred[valid]).norm(dim=-1)
+    c = conf[valid]
+    return (_quantile_filter(gamma * r * c - alpha * torch.log(c), valid_range).mean(),
+            _quantile_filter(r, valid_range).mean())
 
 
 def _gradient_loss(pred: Tensor, gt: Tensor, valid: Tensor) -> Tensor:
