@@ -14,7 +14,8 @@ into ``info.json`` with the features. The file::
 Per camera, K (the native ``K`` 3x3 in ARGUS's convention, pixel centres at +0.5) may also come as
 OpenCV's calibration YAML (``camera_matrix: {rows, cols, data}`` or a 3x3 list, ``image_width``,
 ``image_height``) or ROS ``camera_info`` (``K``/``k`` flat 9, ``width``, ``height``), whose integer pixel
-centres are shifted by +0.5; the extrinsic as ``T_world_cam`` (4x4, camera-to-world, OpenCV axes) or ``translation`` +
+centres are shifted by +0.5; lens distortion (``distortion_coefficients`` / ``D``) must be zero or the
+images declared ``rectified: true``; the extrinsic as ``T_world_cam`` (4x4, camera-to-world, OpenCV axes) or ``translation`` +
 ``quaternion_xyzw``. K is rescaled when the dataset's images are a pure rescale of the calibration's
 (pixel centres at +0.5, as everywhere in ARGUS). Bad input exits with one line (code 2) and writes nothing.
 
@@ -82,6 +83,12 @@ def _camera(name: str, c: Mapping[str, Any]) -> CameraCalibration:
         raise ValueError(f"{where} must give K (3x3), camera_matrix (OpenCV) or K/k (ROS camera_info, 9 numbers)")
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
         raise ValueError(f"{where}.K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0; got {K.tolist()}")
+    dist = c.get("distortion_coefficients", c.get("D", c.get("d")))
+    if dist is not None and not c.get("rectified", False):
+        d = np.asarray(dist["data"] if isinstance(dist, Mapping) else dist, dtype=np.float64)
+        if d.size and np.abs(d).max() > 0:
+            raise ValueError(f"{where} has lens distortion {d.tolist()}; ARGUS takes pinhole images: rectify them "
+                             "first (then set rectified: true) or recalibrate without distortion")
     if "image_size" in c:
         hw = tuple(int(v) for v in c["image_size"])
     elif "image_height" in c and "image_width" in c:
@@ -205,6 +212,8 @@ def reprojection_check(root: str | Path, out: str | Path, frames: int = 3) -> li
                 world = transform_points(item[f"camera.{o}.T_world_cam"].reshape(4, 4), pts)
                 uv, z = project_points(transform_points(T_cw, world), K_c)
                 ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
+                if not bool(ok.any()):  # camera o sees nothing camera c sees
+                    continue
                 u, v = uv[ok, 0].long().numpy(), uv[ok, 1].long().numpy()
                 t = ((z[ok] - z[ok].min()) / (z[ok].max() - z[ok].min() + 1e-9)).numpy()
                 img[v[::3], u[::3]] = np.stack([255 * t, 255 * (1 - t), np.full_like(t, 255)], -1)[::3].astype(np.uint8)

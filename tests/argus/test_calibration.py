@@ -76,6 +76,7 @@ def test_formats_agree_and_intrinsics_rescale(tmp_path):
     ({"cam0": {"T_world_cam": [[float("nan")] * 4] * 4}}, "must be finite"),
     ({"cam0": {"K": [[-5.0, 0, 16], [0, 5.0, 16], [0, 0, 1]]}}, "fx, fy > 0"),
     ({"cam0": {"image_size": [32, 48]}}, "not a pure rescale"),
+    ({"cam0": {"distortion_coefficients": {"rows": 1, "cols": 5, "data": [0.1, 0, 0, 0, 0]}}}, "lens distortion"),
 ])
 def test_bad_files_are_refused_in_one_line_and_write_nothing(stripped, tmp_path, capsys, bad, message):
     root, cal, _ = stripped

@@ -113,7 +113,9 @@ def _rotation_angle_deg(R: Tensor) -> Tensor:
 def evaluate(model: VGGT, dataset: MultiViewFrames, batch_size: int = 8, device: torch.device | str = "cpu") -> dict[str, float]:
     """Held-out metrics, the predictions brought to metres by equation 1's scale (real / predicted baseline
     between the first two views): depth AbsRel and delta < 1.25 over valid pixels, relative camera rotation
-    error (degrees) and translation error (m, and its direction in degrees) of views 1.. w.r.t. view 0."""
+    error (degrees) and translation error (m, and its direction in degrees) of views 1.. w.r.t. view 0.
+    With two views the scale fixes view 1's baseline length, so its translation error measures the
+    direction only; depth AbsRel is the metric test of the scale (ARGUS's use of the cloud)."""
     model.eval()
     absrel, d1, n_pix, rot, trans, tdir = 0.0, 0.0, 0, [], [], []
     for s in range(0, len(dataset), batch_size):
