@@ -28,6 +28,7 @@ reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json
 from __future__ import annotations
 
 import logging
+import shlex
 import subprocess
 import sys
 import time
@@ -140,7 +141,7 @@ def run_study(cells: Sequence[StudyCell], experiment: str = "cpu", runs_dir: str
         log.info("skip %s (results exist: %s)", c, c.results_file(results_dir))
     if dry_run:
         for c in todo:
-            print(" ".join(c.command(experiment, runs_dir, results_dir, extra)))
+            print(shlex.join(c.command(experiment, runs_dir, results_dir, extra)))
         return {"done": [], "skipped": skipped, "failed": [], "todo": todo}
     if todo:
         prepare_datasets(todo, experiment, extra)
@@ -193,7 +194,7 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
                f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"method={c.method}", f"results_file={dest}",
                "env.videos_per_region=0", "progress=false", f"hydra.run.dir={c.run_dir(runs_dir) / 'eval_curve' / ck.stem}"]
         if dry_run:
-            print(" ".join(cmd))
+            print(shlex.join(cmd))
             return True
         with open(c.run_dir(runs_dir) / "curves.log", "a") as f:
             rc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT).returncode

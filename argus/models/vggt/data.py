@@ -111,6 +111,9 @@ class MultiViewFrames(torch.utils.data.Dataset):
         for i, root in enumerate(roots):
             eps = None if episodes is None else episodes[i]
             src = self._load(Path(root), eps, int(frame_stride))
+            if len(src["cameras"]) < self.min_views:
+                raise ValueError(f"min_views={self.min_views} but dataset {root} has {len(src['cameras'])} cameras "
+                                 f"({src['cameras']}): a sample holds one instant, one view per camera")
             self.index += [(i, r) for r in range(src["n"])]
             self.sources.append(src)
         if not self.index:
