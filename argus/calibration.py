@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from argus.cli import parse_kv, run
+
 __all__ = ["CameraCalibration", "import_calibration", "load_calibration_file", "reprojection_check", "rescale_K"]
 
 T_INFO = ("row-major 4x4 camera-to-world (T_world_cam), OpenCV camera axes (x right, y down, z forward), "
@@ -229,27 +231,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("usage: python -m argus.calibration import root=<dataset> out=<new dataset> file=<cameras.yaml>\n"
               "       python -m argus.calibration check root=<dataset> out=<dir> [frames=3]", file=sys.stderr)
         return 2
-    kv: dict[str, str] = {}
-    try:
-        for a in args[1:]:
-            k, sep, v = a.partition("=")
-            if not sep or k not in ("root", "out", "file", "frames", "repo_id"):
-                raise ValueError(f"arguments must be key=value with key in root, out, file, frames, repo_id; got {a!r}")
-            kv[k] = v
-        missing = [k for k in (("root", "out", "file") if args[0] == "import" else ("root", "out")) if k not in kv]
-        if missing:
-            raise ValueError(f"{args[0]} needs {', '.join(f'{k}=' for k in missing)}")
+    def body() -> None:
+        need = ("root", "out", "file") if args[0] == "import" else ("root", "out")
+        kv = parse_kv(args[1:], ("root", "out", "file", "frames", "repo_id"), need, f"python -m argus.calibration {args[0]} ...")
         if args[0] == "import":
             ds = import_calibration(kv["root"], kv["out"], kv["file"], kv.get("repo_id"))
             print(f"wrote {ds.root} ({ds.num_frames} frames, calibration of {len(load_calibration_file(kv['file'])[1])} camera(s))")
         else:
             for p in reprojection_check(kv["root"], kv["out"], int(kv.get("frames", 3))):
                 print(p)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
 
+    return run(body)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-__all__ = ["atomic_torch_save", "atomic_write_text", "read_frames"]
+__all__ = ["atomic_torch_save", "atomic_write_text", "json_hash", "read_frames"]
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
@@ -34,6 +34,14 @@ def atomic_write_text(text: str, path: str | Path) -> Path:
         os.fsync(f.fileno())
     os.replace(tmp, path)
     return path
+
+
+def json_hash(obj: Any) -> str:
+    """16 hex digits of the sha256 of ``obj`` as canonical JSON (sorted keys; non-JSON values by ``str``)."""
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def read_frames(dataset: Any, keys: list[str], rows: Any = None) -> dict[str, Any]:

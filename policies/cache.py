@@ -40,6 +40,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from argus.cli import run
+
 log = logging.getLogger("argus.cache")
 
 CANONICAL = "canonical"
@@ -295,7 +297,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             rest.append(a)
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
-    try:
+
+    def body() -> None:
         shard, num_shards, bs = int(own["shard"]), int(own["num_shards"]), int(own["batch_size"])
         merge = own["merge"].lower() in ("1", "true", "yes")
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
@@ -307,11 +310,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if num_shards == 1:
                 p = merge_shards(cfg, 1)
             print(p)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
 
+    return run(body)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,7 +8,6 @@ written to a temporary sibling, fsync'ed and renamed, so a crash never leaves a 
 
 from __future__ import annotations
 
-import os
 import random
 from collections.abc import Mapping
 from pathlib import Path
@@ -18,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from argus.io import atomic_torch_save, atomic_write_text  # noqa: F401 - re-exported: one implementation
+from argus.io import atomic_torch_save, atomic_write_text, json_hash  # noqa: F401 - writers re-exported: one implementation
 
 __all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature",
            "code_version", "config_hash", "load_checkpoint", "load_weights", "policy_state_dict", "reconstruction_identity",
@@ -53,13 +52,10 @@ def config_hash(config: Mapping[str, Any]) -> str:
     Two runs with the same hash trained the same thing (same data generator, preprocessing, head,
     optimisation and seed); the study's results files record it.
     """
-    import hashlib
-    import json
-
     c = {k: v for k, v in config.items() if k not in _VOLATILE}
     if isinstance(c.get("dataset"), Mapping):
         c["dataset"] = {k: v for k, v in c["dataset"].items() if k not in ("root", "repo_id", "in_memory")}
-    return hashlib.sha256(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return json_hash(c)
 
 
 def code_version(repo: str | Path | None = None) -> str | None:

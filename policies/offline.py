@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from argus.cli import parse_kv, run
 from policies.common import ACTION, STATE
 
 __all__ = ["offline_error", "main"]
@@ -97,35 +98,21 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
 
 
 def _parse(argv: Sequence[str]) -> dict[str, str]:
-    known = {"checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema"}
-    out = {}
-    for a in argv:
-        if "=" not in a:
-            raise ValueError(f"arguments must be key=value (keys: {', '.join(sorted(known))}); got {a!r}")
-        k, v = a.split("=", 1)
-        if k not in known:
-            raise ValueError(f"unknown option {k!r}; expected one of {', '.join(sorted(known))}")
-        out[k] = v
-    for k in ("checkpoint", "root"):
-        if k not in out:
-            raise ValueError(f"{k}=... is required (usage: python -m policies.offline checkpoint=PATH root=DATASET)")
-    return out
+    return parse_kv(argv, ("checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema"), ("checkpoint", "root"),
+                    "python -m policies.offline checkpoint=PATH root=DATASET")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     from policies.evaluation import load_policy
 
-    try:
+    def body() -> None:
         a = _parse(list(sys.argv[1:] if argv is None else argv))
         policy, ckpt = load_policy(a["checkpoint"], a.get("device", "cpu"), a.get("use_ema", "true").lower() != "false")
         res = offline_error(policy, a["root"], int(a.get("frames", 256)), int(a.get("batch_size", 64)), int(a.get("seed", 0)))
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    res["checkpoint"], res["step"] = str(a["checkpoint"]), int(ckpt["step"])
-    print(json.dumps(res, indent=1))
-    return 0
+        res["checkpoint"], res["step"] = str(a["checkpoint"]), int(ckpt["step"])
+        print(json.dumps(res, indent=1))
 
+    return run(body)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from argus.bench.report import cell_path
+from argus.cli import parse_kv, run
 
 log = logging.getLogger("argus.study")
 
@@ -214,12 +215,7 @@ def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
     if "--" in argv:
         i = argv.index("--")
         argv, extra = argv[:i], argv[i + 1:]
-    for a in argv:
-        k, sep, v = a.partition("=")
-        if not sep or k not in own:
-            raise ValueError(f"arguments must be key=value with key in {sorted(own)} (train.py overrides after --); got {a!r}")
-        own[k] = v
-    return own, extra
+    return parse_kv(argv, own), extra
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -229,7 +225,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(__doc__)
         return 0
     curves = bool(args) and args[0] == "curves"
-    try:
+
+    def body() -> int:
         own, extra = _parse(args[1:] if curves else args)
         split = lambda s: [x for x in s.replace(" ", "").strip("[]").split(",") if x]  # noqa: E731
         try:
@@ -247,13 +244,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{len(cur['done'])} learning-curve point(s) evaluated, {len(cur['failed'])} failed")
             return 1 if cur["failed"] else 0
         out = run_study(cells, own["experiment"], own["runs_dir"], own["results_dir"], jobs, extra, dry)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(f"{len(out['done'])} cell(s) done, {len(out['skipped'])} skipped (results exist), {len(out['failed'])} failed")
-    for c in out["failed"]:
-        print(f"  failed: {c} (log: {c.run_dir(own['runs_dir']) / 'study.log'})")
-    return 1 if out["failed"] else 0
+        print(f"{len(out['done'])} cell(s) done, {len(out['skipped'])} skipped (results exist), {len(out['failed'])} failed")
+        for c in out["failed"]:
+            print(f"  failed: {c} (log: {c.run_dir(own['runs_dir']) / 'study.log'})")
+        return 1 if out["failed"] else 0
+
+    return run(body)
 
 
 if __name__ == "__main__":

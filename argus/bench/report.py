@@ -30,6 +30,7 @@ import numpy as np
 
 from argus.bench.cameras import REGIONS
 from argus.bench.evaluate import EvalResult, markdown_table
+from argus.cli import parse_kv, run
 from argus.io import atomic_write_text
 
 __all__ = ["Cell", "cell_path", "curves_figure", "demos_figure", "demos_points", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "study_figure", "study_markdown", "study_report"]
@@ -453,32 +454,20 @@ def offset_table(paths: Sequence[str], edges: Sequence[float] = (0, 5, 10, 15, 2
     return "\n".join([head, "|---|" + "---:|" * (len(edges) - 1), *rows])
 
 
-def _kv(args: Sequence[str], allowed: Mapping[str, str]) -> dict[str, str]:
-    out = dict(allowed)
-    for a in args:
-        k, sep, v = a.partition("=")
-        if not sep or k not in allowed:
-            raise ValueError(f"arguments must be key=value with key in {sorted(allowed)}; got {a!r}")
-        out[k] = v
-    return out
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
-    try:
+
+    def body() -> None:
         if args and args[0] == "offsets":
             print(offset_table(args[1:]))
         elif args and args[0] == "study":
-            kv = _kv(args[1:], {"results_dir": "results", "out": "docs/results.md", "readme": "README.md"})
+            kv = parse_kv(args[1:], {"results_dir": "results", "out": "docs/results.md", "readme": "README.md"})
             md, png = study_report(kv["results_dir"], kv["out"], kv["readme"] or None)
             print(f"wrote {md} and {png}")
         else:
             print(report(args))
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
 
+    return run(body)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -35,6 +35,7 @@ from argus.models.vggt import (
     unproject_depth_map_to_point_map,
     vggt_to_argus_intrinsics,
 )
+from argus.models.vggt.loading import EXPORT_META
 from argus.reconstruction.base import Reconstruction, ReconstructionOutput
 
 __all__ = ["VGGTReconstruction"]
@@ -122,7 +123,7 @@ class VGGTReconstruction(Reconstruction):
                     raise FileNotFoundError(f"VGGT weights directory {d} lacks {f} (expected the output of "
                                             "python -m argus.models.vggt.finetune: config.json, model.safetensors)")
             config = d / "config.json" if config is None else config
-            meta = d / "argus_vggt.json"
+            meta = d / EXPORT_META
             if image_width is None and meta.is_file():
                 stored = json.loads(meta.read_text()).get("image_width")
                 if not isinstance(stored, int) or stored <= 0:

@@ -28,13 +28,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from torch import Tensor, nn
 
-from argus.io import atomic_torch_save, atomic_write_text
+from argus.cli import run
+from argus.io import atomic_torch_save, atomic_write_text, json_hash
 from argus.models.vggt.config import VGGTConfig
 from argus.models.vggt.data import MultiViewFrames
+from argus.models.vggt.loading import EXPORT_META
 from argus.models.vggt.losses import VGGTLoss
 from argus.models.vggt.model import VGGT
 from argus.models.vggt.pose_encoding import pose_encoding_to_extri_intri
@@ -44,8 +45,6 @@ __all__ = ["CHECKPOINT_FORMAT", "EXPORT_META", "build_model", "evaluate", "expor
 log = logging.getLogger("argus.vggt.finetune")
 
 CHECKPOINT_FORMAT = "argus-vggt-finetune/1"
-EXPORT_META = "argus_vggt.json"
-"""Written beside ``config.json`` / ``model.safetensors``: the input size the model was trained at."""
 CLIP_GROUPS = ("aggregator", "camera_head", "depth_head", "point_head")
 
 
@@ -176,12 +175,10 @@ def _episodes(root: str, every: int) -> tuple[list[int], list[int]]:
 
 def _run_hash(cfg: Mapping[str, Any]) -> str:
     """What an exact resume must keep: everything but where output goes, logging, evaluation and device."""
-    import hashlib
-
     keep = {k: v for k, v in cfg.items() if k not in ("output_dir", "resume", "log_freq", "save_freq", "evaluate", "export",
                                                       "device", "stop_after")}
     keep["model"] = {k: v for k, v in dict(cfg.get("model") or {}).items() if k != "config"}  # config: compared key by key
-    return hashlib.sha256(json.dumps(keep, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return json_hash(keep)
 
 
 def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
@@ -324,18 +321,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     args = list(sys.argv[1:] if argv is None else argv)
     cfg_dir = Path(__file__).resolve().parents[3] / "configs"
-    try:
+
+    def body() -> None:
         if not (cfg_dir / "vggt_finetune.yaml").is_file():
             raise ValueError(f"configs/vggt_finetune.yaml not found under {cfg_dir}: run from the repository checkout")
         with initialize_config_dir(config_dir=str(cfg_dir), version_base="1.3"):
             cfg = OmegaConf.to_container(compose("vggt_finetune", overrides=args), resolve=True)
         res = finetune(cfg)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(json.dumps({"steps": res["steps"], "final_loss": res["losses"][-1] if res["losses"] else None,
-                      "export": res.get("export"), "eval": res.get("eval")}, indent=1))
-    return 0
+        print(json.dumps({"steps": res["steps"], "final_loss": res["losses"][-1] if res["losses"] else None,
+                          "export": res.get("export"), "eval": res.get("eval")}, indent=1))
+
+    return run(body)
 
 
 if __name__ == "__main__":

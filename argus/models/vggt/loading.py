@@ -24,7 +24,12 @@ __all__ = [
     "resolve_weights",
     "read_state_dict",
     "load_vggt_state_dict",
+    "EXPORT_META",
 ]
+
+EXPORT_META = "argus_vggt.json"
+"""Written by ``argus.models.vggt.finetune`` beside ``config.json`` / ``model.safetensors``: the input size
+the model was trained at (``VGGTReconstruction`` reads its width)."""
 
 logger = logging.getLogger(__name__)
 
