@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench clean
+.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench vggt-bench clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs);
 # FFmpeg's libraries let torchcodec load (LeRobot's video datasets decode fast; no traceback on import).
@@ -75,6 +75,17 @@ quickstart: $(STAMP)
 cpu-recipe: $(STAMP)
 	$(PY) train.py experiment=cpu preprocess=argus hydra.run.dir=outputs/cpu_argus
 	$(PY) eval.py checkpoint=outputs/cpu_argus/checkpoints/last.pt env.regions=[a] env.episodes_per_region=10 env.seed=0 hydra.run.dir=outputs/cpu_argus/eval
+
+## RGB-only ARGUS: a small VGGT trained from scratch on the benchmark's diverse demonstrations of both tasks
+## (about 55 min on 2 cores: data, 8,000 steps), copied to checkpoints/vggt_bench (the committed one), and its
+## canonical views from RGB alone compared with those from sensor depth (results/vggt_bench/canonical.json).
+VGGT_DATA = regime=diverse image_size=64
+vggt-bench: $(STAMP)
+	$(PY) -m argus.bench.generate task=pick_place episodes=400 root=data/bench_pick_place_diverse_cpu64 $(VGGT_DATA)
+	$(PY) -m argus.bench.generate task=stack episodes=100 root=data/bench_stack_diverse_cpu64 $(VGGT_DATA)
+	$(PY) -m argus.models.vggt.finetune vggt_experiment=bench resume=true
+	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench/export checkpoints/vggt_bench
+	$(PY) -m argus.bench.reconstruction_eval weights=checkpoints/vggt_bench
 
 ## The viewpoint study (docs/results.md): every missing cell of the grid trained with experiment=cpu and evaluated
 ## in the five regions (results/<task>/<regime>/<method>/seed<S>.json, commit them), then the tables and chart.

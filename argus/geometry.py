@@ -17,6 +17,7 @@ from torch import Tensor
 
 __all__ = [
     "pixel_grid",
+    "rotation_angle_deg",
     "pixel_rays",
     "intrinsics_from_fov",
     "transform_points",
@@ -187,3 +188,11 @@ def subsample_intrinsics(K: Tensor, stride: int) -> Tensor:
     c = 0.5 - (o + 0.5) / st
     S = torch.tensor([[1 / st, 0, c], [0, 1 / st, c], [0, 0, 1]], dtype=K.dtype, device=K.device)
     return S @ K
+
+
+def rotation_angle_deg(R: Tensor) -> Tensor:
+    """Angle (degrees) of rotation matrices ``R [..., 3, 3]`` -> ``[...]``: ``arccos((tr R - 1) / 2)``.
+
+    The error between two rotations A and B is ``rotation_angle_deg(A.mT @ B)``.
+    """
+    return torch.rad2deg(torch.arccos(((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)))

@@ -1,9 +1,14 @@
 # python -m argus.models.vggt.finetune data.roots=[<dataset>,...] model.config=<config.json> [key=value ...]
 # Train or fine-tune VGGT (argus/models/vggt/finetune.py) on LeRobot datasets with RGB, depth maps and
 # calibration; the defaults are the official recipe where it has one (facebookresearch/vggt, training/config).
+defaults:
+  - _self_
+  - vggt_experiment: null      # e.g. vggt_experiment=bench (configs/vggt_experiment/bench.yaml)
+
 output_dir: outputs/vggt_finetune
 seed: 0
 device: null                    # null: cuda if available, else cpu
+torch_threads: null             # torch.set_num_threads (null: torch's default); 1 per job when jobs share the cores
 steps: 2000
 batch_size: 8
 log_freq: 50

@@ -22,7 +22,7 @@ from policies.common import ACTION, STATE
 from policies.factory import compute_stats, dataset_image_size, delta_timestamps, make_policy
 from policies.preprocess import ArgusPreprocess, Preprocess
 
-__all__ = ["open_dataset_meta", "check_pairing", "build", "rebuild_policy"]
+__all__ = ["open_dataset_meta", "check_generated", "check_pairing", "build", "rebuild_policy"]
 
 log = logging.getLogger("argus.train")
 
@@ -51,7 +51,29 @@ def open_dataset_meta(dcfg: DictConfig):
         else:
             hint = dcfg.get("hint") or "python -m argus.bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir>"
             raise ValueError(f"dataset.root must be a LeRobot dataset; got {str(root)!r} (no meta/info.json). Write one with: {hint}")
+    else:
+        check_generated(dcfg, root)
     return LeRobotDatasetMetadata(str(dcfg.repo_id), root=root)
+
+
+def check_generated(dcfg: DictConfig, root: Path) -> None:
+    """ValueError when ``root`` holds a benchmark dataset generated otherwise than ``dataset.generate`` asks
+    (another task, regime, demonstration count, seed or image size): a stale root would train silently on it."""
+    import json
+
+    gen = dcfg.get("generate")
+    meta = root / "meta" / "argus_bench.json"
+    if gen is None or gen.get("kind") != "bench" or not meta.is_file():
+        return
+    have = json.loads(meta.read_text()).get("config", {})
+    want = {"task": str(dcfg.task), "regime": str(dcfg.regime), "episodes": int(gen.episodes),
+            "seed": int(gen.get("seed", 0)), "image_size": int(gen.image_size)}
+    diff = {k: (have.get(k), v) for k, v in want.items() if k in have and have.get(k) != v}
+    if diff:
+        raise ValueError(f"dataset.root {str(root)!r} was generated with "
+                         + ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items()) + "; the config asks for "
+                         + ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
+                         + " (point dataset.root elsewhere, or delete it to regenerate)")
 
 
 def check_pairing(policy_config: Any, preprocess: Preprocess) -> None:

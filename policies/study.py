@@ -1,7 +1,7 @@
 """The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
 
     python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
-        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_argus_features, dp_argus_learned_camera) [jobs=1] [experiment=cpu] \
+        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_argus_features, dp_argus_learned_camera, dp_argus_vggt) [jobs=1] [experiment=cpu] \
         [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
     python -m policies.study curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
     python -m argus.bench.report study      # docs/results.md + chart (+ learning curves) from the cell files
@@ -27,6 +27,7 @@ reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json
 
 from __future__ import annotations
 
+import functools
 import logging
 import shlex
 import subprocess
@@ -50,6 +51,9 @@ METHODS: dict[str, tuple[str, ...]] = {
     # end to end through the layer (render online at every step: several times the cost of dp_argus on a CPU)
     "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),
     "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
+    # RGB only: the benchmark's own VGGT (make vggt-bench) instead of sensor depth, in training and evaluation
+    "dp_argus_vggt": ("policy=dp", "preprocess=argus", "reconstruction=vggt", "reconstruction.weights=checkpoints/vggt_bench",
+                      "reconstruction.image_width=null"),
 }
 """Study methods -> train.py overrides (the method name is also the results directory and the table row)."""
 
@@ -77,19 +81,32 @@ class StudyCell:
     def run_dir(self, runs_dir: str | Path) -> Path:
         return Path(runs_dir) / self.task / self.label / self.method / f"seed{self.seed}"
 
-    def dataset_overrides(self) -> list[str]:
+    def dataset_overrides(self, experiment: str = "cpu") -> list[str]:
+        """A demonstration-count cell's dataset: the experiment's own root with ``_<N>demos`` appended."""
         if self.demos is None:
             return []
         return [f"dataset.generate.episodes={self.demos}",
-                f"dataset.root=${{paths.data_dir}}/bench_{self.task}_{self.regime}_cpu64_{self.demos}demos"]
+                f"dataset.root={experiment_dataset_root(experiment, self.task, self.regime)}_{self.demos}demos"]
 
     def command(self, experiment: str, runs_dir: str | Path, results_dir: str | Path, extra: Sequence[str] = ()) -> list[str]:
         run = self.run_dir(runs_dir)
         resume = ["resume=true"] if (run / "checkpoints" / "last.pt").exists() else []
         return [sys.executable, str(TRAIN_SCRIPT), f"experiment={experiment}", *METHODS[self.method],
-                f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(), f"seed={self.seed}",
+                f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(experiment), f"seed={self.seed}",
                 f"method={self.method}", "final_eval.enabled=true", f"final_eval.results_file={self.results_file(results_dir)}",
                 f"hydra.run.dir={run}", "progress=false", *resume, *extra]
+
+
+@functools.lru_cache(maxsize=None)
+def experiment_dataset_root(experiment: str, task: str, regime: str) -> str:
+    """``dataset.root`` as the experiment resolves it for (task, regime) (unresolved ``paths.*`` kept relative)."""
+    from hydra import compose, initialize_config_dir
+
+    from policies.cache import config_dir
+
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={task}", f"dataset.regime={regime}"])
+    return str(cfg.dataset.root)
 
 
 def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], seeds: Sequence[int],
@@ -125,9 +142,10 @@ def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequenc
         if (c.task, c.regime, c.demos) in seen:
             continue
         seen.add((c.task, c.regime, c.demos))
+        own = c.dataset_overrides(experiment)  # composes a config itself: outside the block below
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
             cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={c.task}", f"dataset.regime={c.regime}",
-                                              *c.dataset_overrides(), *[o for o in extra if o.startswith(("dataset", "paths."))]])
+                                              *own, *[o for o in extra if o.startswith(("dataset", "paths."))]])
         open_dataset_meta(cfg.dataset)
 
 

@@ -199,3 +199,12 @@ def test_benchmark_canonical_camera_frames_the_placement_area():
     h, w = cam.image_size
     assert bool((lo >= 0).all()) and float(hi[0]) <= w and float(hi[1]) <= h
     assert max(float(hi[0] - lo[0]) / w, float(hi[1] - lo[1]) / h) >= 0.8
+
+
+def test_rotation_angle_closed_form():
+    from argus.geometry import rotation_angle_deg
+
+    a = torch.deg2rad(torch.tensor([0.0, 30.0, 90.0, 179.0], dtype=torch.float64))
+    Rz = torch.zeros(4, 3, 3, dtype=torch.float64)
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = a.cos(), -a.sin(), a.sin(), a.cos(), 1
+    torch.testing.assert_close(rotation_angle_deg(Rz), torch.tensor([0.0, 30.0, 90.0, 179.0], dtype=torch.float64))

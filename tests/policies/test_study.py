@@ -58,3 +58,21 @@ def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
     frames = json.loads((bench_dataset_root / "meta" / "info.json").read_text())["total_frames"]
     assert point["timing"]["step"] == 2 and abs(point["timing"]["passes"] - 2 * 16 / frames) < 1e-9
     assert not run_curves(cells, runs, results, episodes_per_region=1)["done"]  # evaluated once
+
+
+def test_demos_cells_take_the_experiments_root_and_stale_roots_are_refused(tmp_path):
+    from omegaconf import OmegaConf
+
+    from policies.build import check_generated
+
+    ov = StudyCell("pick_place", "fixed", "dp_argus", 0, demos=25).dataset_overrides("cpu")
+    assert ov == ["dataset.generate.episodes=25", "dataset.root=data/bench_pick_place_fixed_cpu64_25demos"]
+    root = tmp_path / "ds"
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "argus_bench.json").write_text(json.dumps({"config": {"task": "pick_place", "regime": "fixed", "episodes": 400,
+                                                                          "seed": 0, "image_size": 64}}))
+    dcfg = OmegaConf.create({"task": "pick_place", "regime": "fixed", "generate": {"kind": "bench", "episodes": 400, "image_size": 64}})
+    check_generated(dcfg, root)  # the same generation: fine
+    dcfg.generate.episodes = 25
+    with pytest.raises(ValueError, match="generated with episodes=400; the config asks for episodes=25"):
+        check_generated(dcfg, root)

@@ -32,6 +32,7 @@ import torch
 from torch import Tensor, nn
 
 from argus.cli import run
+from argus.geometry import rotation_angle_deg
 from argus.io import atomic_torch_save, atomic_write_text, json_hash
 from argus.models.vggt.config import VGGTConfig
 from argus.models.vggt.data import MultiViewFrames
@@ -104,10 +105,6 @@ def _batches(n: int, bs: int, seed: int, epoch: int) -> list[list[int]]:
     return [perm[i:i + bs] for i in range(0, n - bs + 1, bs)]
 
 
-def _rotation_angle_deg(R: Tensor) -> Tensor:
-    return torch.rad2deg(torch.arccos(((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)))
-
-
 @torch.no_grad()
 def evaluate(model: VGGT, dataset: MultiViewFrames, batch_size: int = 8, device: torch.device | str = "cpu") -> dict[str, float]:
     """Held-out metrics, the predictions brought to metres by equation 1's scale (real / predicted baseline
@@ -137,7 +134,7 @@ def evaluate(model: VGGT, dataset: MultiViewFrames, batch_size: int = 8, device:
         n_pix += int(v.sum())
         R_pred = extr[:, 1:, :3, :3] @ extr[:, :1, :3, :3].transpose(-1, -2)
         R_gt = gt_rel[:, 1:, :3, :3]
-        rot.append(_rotation_angle_deg(R_pred.transpose(-1, -2) @ R_gt).flatten())
+        rot.append(rotation_angle_deg(R_pred.transpose(-1, -2) @ R_gt).flatten())
         t_pred = (extr[:, 1:, :3, 3] - (R_pred @ extr[:, :1, :3, 3:])[..., 0]) * scale[:, None, None]
         t_gt = gt_rel[:, 1:, :3, 3]
         trans.append((t_pred - t_gt).norm(dim=-1).flatten())
@@ -176,7 +173,7 @@ def _episodes(root: str, every: int) -> tuple[list[int], list[int]]:
 def _run_hash(cfg: Mapping[str, Any]) -> str:
     """What an exact resume must keep: everything but where output goes, logging, evaluation and device."""
     keep = {k: v for k, v in cfg.items() if k not in ("output_dir", "resume", "log_freq", "save_freq", "evaluate", "export",
-                                                      "device", "stop_after")}
+                                                      "device", "stop_after", "torch_threads")}
     keep["model"] = {k: v for k, v in dict(cfg.get("model") or {}).items() if k != "config"}  # config: compared key by key
     return json_hash(keep)
 
@@ -189,6 +186,8 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
     if steps < 1 or bs < 1:
         raise ValueError(f"steps and batch_size must be >= 1; got steps={steps}, batch_size={bs}")
     dev = torch.device(cfg.get("device") or ("cuda" if torch.cuda.is_available() else "cpu"))
+    if cfg.get("torch_threads"):  # one per job when jobs share the cores: oversubscribed OpenMP threads spin
+        torch.set_num_threads(int(cfg["torch_threads"]))
     d, m, o = cfg["data"], cfg["model"], cfg["optim"]
     roots = [str(r) for r in d["roots"]]
     splits = [_episodes(r, int(d.get("holdout_every") or 0)) for r in roots]

@@ -67,8 +67,9 @@ class CanonicalRenderer(nn.Module):
                                                      tuple(cams[c]["image_size"]))
 
     def _calibration(self, batch: Mapping[str, Tensor], key: str, b: int, hw: tuple[int, int], device) -> Tensor:
-        if key in batch:
-            return batch[key].reshape(b, -1).float()
+        for k in (key, f"observation.{key}"):  # a dataset's camera.* column, or lerobot-eval's pass-through of the env's
+            if k in batch:
+                return batch[k].reshape(b, -1).float()
         if key not in self.fixed:
             raise ValueError(f"the ARGUS view needs {key} in the batch (a calibrated dataset: python -m argus.calibration "
                              "import ...) or calibration_file=<cameras.yaml> for fixed cameras")

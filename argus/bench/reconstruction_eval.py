@@ -1,0 +1,239 @@
+"""How well an RGB-only backend (a trained VGGT) stands in for sensor depth, measured where ARGUS uses it.
+
+    python -m argus.bench.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
+        [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair] [out=results/vggt_bench/canonical.json]
+
+For every region (a)-(e) and task, ``layouts`` evaluation episodes (the study's seeds,
+:func:`argus.bench.evaluate.eval_seeds`: layouts and camera pairs no demonstration used) are played by
+the scripted expert and observed at the steps in ``frames`` (the arm away, reaching, carrying). Each
+observation goes through the ARGUS layer twice, with the sensor-depth backend and with the RGB-only one,
+and the two canonical views are compared:
+
+- ``canonical_depth_abs_rel``: mean |d_rgb - d_sensor| / d_sensor over pixels both cover (alpha > 0.5);
+- ``canonical_psnr_db``: RGB PSNR over the same pixels (pooled squared error);
+- ``coverage_ratio``: pixels the RGB-only view covers / pixels the sensor view covers.
+
+Per input view (the reason behind those): depth AbsRel after equation 1's scale against the sensor depth
+at the same pixels, the scale error ``|median(d_sensor / d_rgb) - 1|``, and the relative pose error
+between the two cameras (rotation, and translation direction) of the predicted cameras.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from argus.cli import parse_kv, run
+from argus.geometry import rotation_angle_deg
+
+__all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "view_metrics"]
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULTS: dict[str, Any] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": 10,
+                            "frames": "0,25,50", "seed": 0, "align": "known_poses,pair", "image_size": 64,
+                            "out": "results/vggt_bench/canonical.json", "figure": "docs/vggt_bench.png"}
+
+
+def canonical_metrics(ref_image: Tensor, ref_depth: Tensor, ref_alpha: Tensor, image: Tensor, depth: Tensor,
+                      alpha: Tensor, threshold: float = 0.5) -> dict[str, float]:
+    """Compare a canonical render with the reference (sensor-depth) one.
+
+    Args: ``*_image [B, 3, h, w]``, ``*_depth [B, 1, h, w]``, ``*_alpha [B, 1, h, w]``.
+    Returns pooled ``depth_abs_rel``, ``psnr_db`` (co-covered pixels), ``coverage_ratio`` and the pixel counts.
+    """
+    ref_cov, cov = ref_alpha > threshold, alpha > threshold
+    both = (ref_cov & cov & (ref_depth > 0))[:, 0]  # [B, h, w]
+    n = int(both.sum())
+    if n == 0:
+        return {"depth_abs_rel": math.nan, "psnr_db": math.nan, "coverage_ratio": float(cov.sum()) / max(float(ref_cov.sum()), 1.0),
+                "co_covered_pixels": 0, "reference_pixels": int(ref_cov.sum())}
+    d_ref, d = ref_depth[:, 0][both], depth[:, 0][both]
+    mse = float(((image - ref_image).permute(0, 2, 3, 1)[both] ** 2).mean())
+    return {"depth_abs_rel": float(((d - d_ref).abs() / d_ref).mean()),
+            "psnr_db": float(10 * math.log10(1.0 / max(mse, 1e-12))),
+            "coverage_ratio": float(cov.sum()) / max(float(ref_cov.sum()), 1.0),
+            "co_covered_pixels": n, "reference_pixels": int(ref_cov.sum())}
+
+
+def view_metrics(rec, scale: Tensor, sensor_depth: Tensor, K_in: Tensor, T_world_cam: Tensor) -> dict[str, list[float]]:
+    """Per-view errors of a model-frame reconstruction (``rec``: :class:`~argus.reconstruction.ReconstructionOutput`).
+
+    Args:
+        scale: ``[B]`` equation 1's scale; ``sensor_depth [B, V, H, W]`` metres; ``K_in [B, V, 3, 3]`` of the
+            H x W input; ``T_world_cam [B, V, 4, 4]`` the true poses.
+    Returns lists: ``depth_abs_rel`` and ``scale_error`` per view, ``rotation_deg`` / ``translation_dir_deg`` per
+    sample (camera 1 relative to camera 0).
+    """
+    B, V, h, w = rec.depth.shape
+    H, W = sensor_depth.shape[-2:]
+    # the output grid's pixel centres in the input image: same ray through K_out and K_in
+    u = torch.arange(w, dtype=torch.float64) + 0.5
+    v = torch.arange(h, dtype=torch.float64) + 0.5
+    Ko, Ki = rec.intrinsics.double(), K_in.double()
+    x = (u[None, None, None, :] - Ko[..., 0, 2, None, None]) / Ko[..., 0, 0, None, None] * Ki[..., 0, 0, None, None] + Ki[..., 0, 2, None, None]
+    y = (v[None, None, :, None] - Ko[..., 1, 2, None, None]) / Ko[..., 1, 1, None, None] * Ki[..., 1, 1, None, None] + Ki[..., 1, 2, None, None]
+    xi = x.floor().long().clamp(0, W - 1).expand(B, V, h, w)
+    yi = y.floor().long().clamp(0, H - 1).expand(B, V, h, w)
+    ref = sensor_depth.flatten(-2).gather(-1, (yi * W + xi).flatten(-2)).reshape(B, V, h, w)
+    pred = rec.depth * scale[:, None, None, None]
+    ok = (ref > 0) & torch.isfinite(ref) & rec.valid
+    absrel, scale_err = [], []
+    for b in range(B):  # per-view summaries (a few dozen views: not a hot path)
+        for i in range(V):
+            m = ok[b, i]
+            r, p = ref[b, i][m], pred[b, i][m]
+            absrel.append(float(((p - r).abs() / r).mean()))
+            scale_err.append(abs(float((r / p.clamp(min=1e-9)).median()) - 1))
+    Tp = rec.T_model_cam
+    R_rel_pred = Tp[:, 0, :3, :3].transpose(-1, -2) @ Tp[:, 1, :3, :3]
+    R_rel_gt = T_world_cam[:, 0, :3, :3].transpose(-1, -2) @ T_world_cam[:, 1, :3, :3]
+    t_pred = (Tp[:, 0, :3, :3].transpose(-1, -2) @ (Tp[:, 1, :3, 3] - Tp[:, 0, :3, 3])[..., None])[..., 0]
+    t_gt = (T_world_cam[:, 0, :3, :3].transpose(-1, -2) @ (T_world_cam[:, 1, :3, 3] - T_world_cam[:, 0, :3, 3])[..., None])[..., 0]
+    cos = (t_pred * t_gt).sum(-1) / (t_pred.norm(dim=-1) * t_gt.norm(dim=-1)).clamp(min=1e-12)
+    return {"depth_abs_rel": absrel, "scale_error": scale_err,
+            "rotation_deg": rotation_angle_deg(R_rel_pred.transpose(-1, -2) @ R_rel_gt).tolist(),
+            "translation_dir_deg": torch.rad2deg(torch.arccos(cos.clamp(-1, 1))).tolist()}
+
+
+def collect_observations(task: str, region: str, layouts: int, frames: Sequence[int], seed: int = 0,
+                         image_size: int = 64) -> list[dict[str, Any]]:
+    """The expert's evaluation episodes in ``region`` observed at the steps ``frames`` (policy-batch format)."""
+    from argus.bench.env import TabletopEnv
+    from argus.bench.evaluate import eval_seeds
+
+    env = TabletopEnv(task, image_size=image_size)
+    out: list[dict[str, Any]] = []
+    try:
+        for k in range(int(layouts)):
+            so, sc = eval_seeds(int(seed), region, k)
+            obs, _ = env.reset(options={"cameras": region, "object_seed": so, "camera_seed": sc})
+            expert = env.expert()
+            for t in range(max(frames) + 1):
+                if t in frames:
+                    out.append(obs)
+                obs, *_ = env.step(expert.act())
+    finally:
+        env.close()
+    return out
+
+
+def _layer(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+        cfg = compose("train", overrides=["dataset=bench", "preprocess=argus", "output_dir=/tmp", *overrides])
+    return instantiate(cfg.preprocess)
+
+
+@torch.no_grad()
+def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: Sequence[int], seed: int,
+                     aligns: Sequence[str], image_size: int = 64) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Metrics per (align mode, task, region) and pooled per align mode; also the first layout's views (figure)."""
+    from argus.bench.cameras import REGIONS
+    from argus.bench.evaluate import to_policy_observation
+    from argus.layer import validate_views
+    from policies.common import gather_views, obs_to_batch
+
+    ref = _layer(["reconstruction=depth"])
+    rgb = {a: _layer(["reconstruction=vggt", f"reconstruction.weights={weights}", "reconstruction.image_width=null",
+                      f"preprocess.layer.align_mode={a}"]) for a in aligns}
+    res: dict[str, Any] = {a: {} for a in aligns}
+    pictures: dict[str, Any] = {}
+    for task in tasks:
+        for region in REGIONS:
+            obs = collect_observations(task, region, layouts, frames, seed, image_size)
+            flat = obs_to_batch(to_policy_observation(obs, task), torch.device("cpu"))
+            batch = {k: v[:, None] for k, v in flat.items()}
+            out_ref, _, _ = ref.run_layer(batch)
+            views = gather_views(batch, ref.cameras, calibration=True, depth=True, where="reconstruction_eval")
+            img, K, T, dep = (x.flatten(0, 1) for x in (views["images"], views["K"], views["T_world_cam"], views["depth"]))
+            if dep.ndim == 5:
+                dep = dep[:, :, 0]
+            for a, pre in rgb.items():
+                out, _, _ = pre.run_layer(batch)
+                cm = canonical_metrics(out_ref.image, out_ref.depth, out_ref.mask, out.image, out.depth, out.mask)
+                L = pre.layer
+                im, Kv, Tv, _ = validate_views(img, K, T, None)
+                rec = L.reconstruction(im, Kv, Tv, None)
+                vm = view_metrics(rec, out.cloud.scale, dep, K, T)
+                res[a].setdefault(task, {})[region] = {**cm, "views": vm}
+                if a == aligns[0]:
+                    pictures[f"{task}/{region}"] = (out_ref.image[0], out.image[0])
+    summary: dict[str, Any] = {}
+    for a in aligns:
+        cells = [c for t in res[a].values() for c in t.values()]
+        w = np.array([c["co_covered_pixels"] for c in cells], float)
+        w = w if w.sum() > 0 else np.ones_like(w)
+        pool = lambda key: float(np.average([c[key] for c in cells], weights=w))  # noqa: E731
+        mse = np.average([10 ** (-c["psnr_db"] / 10) for c in cells], weights=w)
+        views = {k: [x for c in cells for x in c["views"][k]] for k in cells[0]["views"]}
+        summary[a] = {"canonical_depth_abs_rel": pool("depth_abs_rel"), "canonical_psnr_db": float(-10 * np.log10(mse)),
+                      "coverage_ratio": float(sum(c["coverage_ratio"] * c["reference_pixels"] for c in cells)
+                                              / max(sum(c["reference_pixels"] for c in cells), 1)),
+                      "coverage_ratio_min_region": float(min(c["coverage_ratio"] for c in cells)),
+                      "view_depth_abs_rel_median": float(np.median(views["depth_abs_rel"])),
+                      "view_scale_error_median": float(np.median(views["scale_error"])),
+                      "rotation_error_deg_median": float(np.median(views["rotation_deg"])),
+                      "translation_dir_error_deg_median": float(np.median(views["translation_dir_deg"])),
+                      "per_task_region": res[a]}
+    return summary, pictures
+
+
+def _figure(pictures: dict[str, Any], path: Path) -> None:
+    from PIL import Image
+
+    rows = []
+    for key in sorted(pictures):
+        a, b = pictures[key]
+        rows.append(np.concatenate([a.permute(1, 2, 0).clamp(0, 1).numpy(), b.permute(1, 2, 0).clamp(0, 1).numpy()], 1))
+    img = (np.concatenate(rows, 0) * 255).astype(np.uint8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(img).resize((img.shape[1] * 2, img.shape[0] * 2), Image.NEAREST).save(path)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    def body() -> None:
+        args = parse_kv(sys.argv[1:] if argv is None else argv, DEFAULTS, usage=__doc__)
+        weights = str(args["weights"])
+        if not (Path(weights) / "model.safetensors").is_file():
+            raise ValueError(f"weights must be a directory written by python -m argus.models.vggt.finetune "
+                             f"(config.json + model.safetensors); got {weights!r} (make vggt-bench trains one)")
+        tasks = [t for t in str(args["tasks"]).split(",") if t]
+        frames = sorted({int(f) for f in str(args["frames"]).split(",")})
+        aligns = [a for a in str(args["align"]).split(",") if a]
+        summary, pictures = evaluate_backend(weights, tasks, int(args["layouts"]), frames, int(args["seed"]), aligns,
+                                             int(args["image_size"]))
+        meta = {"weights": weights, "tasks": tasks, "layouts": int(args["layouts"]), "frames": frames,
+                "seed": int(args["seed"]), "targets": {"canonical_depth_abs_rel": 0.05, "canonical_psnr_db": 20.0,
+                                                       "coverage_ratio": 0.8}}
+        export_meta = Path(weights) / "argus_vggt.json"
+        if export_meta.is_file():
+            meta["model"] = json.loads(export_meta.read_text())
+        from argus.io import atomic_write_text
+
+        out = Path(str(args["out"]))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(json.dumps({**meta, "results": summary}, indent=1), out)
+        if args["figure"]:
+            _figure(pictures, Path(str(args["figure"])))
+        for a, s in summary.items():
+            print(f"align={a}: canonical depth AbsRel {s['canonical_depth_abs_rel']:.4f}, PSNR {s['canonical_psnr_db']:.2f} dB, "
+                  f"coverage {s['coverage_ratio']:.1%} (worst region {s['coverage_ratio_min_region']:.1%}); per view: depth "
+                  f"AbsRel {s['view_depth_abs_rel_median']:.4f}, scale error {s['view_scale_error_median']:.4f}, rotation "
+                  f"{s['rotation_error_deg_median']:.2f} deg, translation direction {s['translation_dir_error_deg_median']:.2f} deg")
+        print(f"wrote {out}")
+
+    return run(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

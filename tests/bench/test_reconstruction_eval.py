@@ -1,0 +1,64 @@
+"""The RGB-only backend evaluation (argus.bench.reconstruction_eval) against cases with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from argus.bench.reconstruction_eval import canonical_metrics, collect_observations, main, view_metrics
+from argus.reconstruction import DepthReconstruction
+
+
+def _views(B: int = 2, H: int = 8, W: int = 10):
+    """Two cameras 0.3 m apart looking down +z of the world at a plane 1.2-1.5 m away."""
+    K = torch.tensor([[8.0, 0, W / 2], [0, 8.0, H / 2], [0, 0, 1]]).expand(B, 2, 3, 3).clone()
+    T = torch.eye(4).expand(B, 2, 4, 4).clone()
+    T[:, 1, 0, 3] = 0.3
+    depth = torch.linspace(1.2, 1.5, H * W).reshape(H, W).expand(B, 2, H, W).clone()
+    images = torch.rand(B, 2, 3, H, W, generator=torch.Generator().manual_seed(0))
+    return images, K, T, depth
+
+
+def test_canonical_metrics_identical_and_known_error():
+    img = torch.rand(2, 3, 6, 6)
+    depth = torch.full((2, 1, 6, 6), 2.0)
+    alpha = torch.ones(2, 1, 6, 6)
+    same = canonical_metrics(img, depth, alpha, img, depth, alpha)
+    assert same["depth_abs_rel"] == 0 and same["coverage_ratio"] == 1 and same["psnr_db"] > 100
+    # 10% deeper everywhere, RGB off by 0.1 everywhere (PSNR 20 dB), and half the pixels uncovered
+    alpha2 = alpha.clone()
+    alpha2[..., :3, :] = 0
+    m = canonical_metrics(img, depth, alpha, (img + 0.1), depth * 1.1, alpha2)
+    assert m["depth_abs_rel"] == pytest.approx(0.1, rel=1e-5)
+    assert m["psnr_db"] == pytest.approx(20.0, abs=1e-3)
+    assert m["coverage_ratio"] == pytest.approx(0.5) and m["co_covered_pixels"] == 2 * 3 * 6
+    none = canonical_metrics(img, depth, alpha, img, depth, torch.zeros_like(alpha))
+    assert math.isnan(none["depth_abs_rel"]) and none["coverage_ratio"] == 0
+
+
+def test_view_metrics_recover_an_exact_emulated_model():
+    """Sensor depth expressed in an emulated model frame at scale 0.37: equation 1 undoes the scale, so every
+    per-view error is zero."""
+    images, K, T, depth = _views()
+    rec = DepthReconstruction(emulate_model_frame=True, scale=0.37)(images, K, T, depth)
+    scale = torch.full((2,), 1 / 0.37)
+    vm = view_metrics(rec, scale, depth, K, T)
+    assert max(vm["depth_abs_rel"]) < 1e-5 and max(vm["scale_error"]) < 1e-5
+    assert max(vm["rotation_deg"]) < 1e-2 and max(vm["translation_dir_deg"]) < 1e-2
+    off = view_metrics(rec, scale * 1.05, depth, K, T)  # a 5% scale error shows as AbsRel 0.05
+    assert off["depth_abs_rel"][0] == pytest.approx(0.05, rel=1e-4)
+    assert off["scale_error"][0] == pytest.approx(1 - 1 / 1.05, abs=1e-4)
+
+
+def test_collect_observations_uses_the_expert_and_eval_seeds():
+    obs = collect_observations("pick_place", "c", layouts=1, frames=[0, 3], image_size=32)
+    assert len(obs) == 2
+    assert obs[0]["observation.images.cam0"].shape == (32, 32, 3)
+    assert not (obs[0]["observation.state"] == obs[1]["observation.state"]).all()  # the expert moved the arm
+
+
+def test_cli_refuses_a_missing_model(tmp_path, capsys):
+    assert main([f"weights={tmp_path}"]) == 2
+    assert "model.safetensors" in capsys.readouterr().err
