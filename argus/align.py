@@ -9,6 +9,10 @@ predicted camera baseline and move the cloud into the world:
 
 :func:`metric_scale` is the first line, :func:`pair_transform` the second; :func:`align_to_world`
 applies them (or one of the alternatives below) plus confidence filtering and a workspace crop.
+
+Where the predicted poses are the weak part of a model (a small VGGT trained on little data places its
+depth maps far better than its cameras), :func:`consistency_scale` fixes s without them: the known
+poses place both views' depth maps, and s is the scale at which they agree with each other.
 """
 
 from __future__ import annotations
@@ -17,14 +21,16 @@ from dataclasses import dataclass
 from typing import Literal
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
-from argus.geometry import camera_centers, make_pose, transform_points, umeyama, unproject_depth
+from argus.geometry import camera_centers, invert_rigid, make_pose, pixel_rays, transform_points, umeyama, unproject_depth
 from argus.reconstruction.base import ReconstructionOutput
 
-__all__ = ["AlignedCloud", "metric_scale", "pair_transform", "umeyama_transform", "align_to_world", "AlignMode"]
+__all__ = ["AlignedCloud", "metric_scale", "pair_transform", "umeyama_transform", "consistency_scale", "align_to_world",
+           "AlignMode"]
 
-AlignMode = Literal["pair", "umeyama", "known_poses"]
+AlignMode = Literal["pair", "umeyama", "known_poses", "depth_consistency"]
 
 #: Camera centres closer than this (metres, or model units for predictions) have no baseline.
 MIN_BASELINE = 1e-6
@@ -117,6 +123,81 @@ def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Te
     return _similarity(s, R, t), s, pair
 
 
+def _disagreement(s: Tensor, rays: Tensor, d_src: Tensor, ok_src: Tensor, T_dst_src: Tensor, K_dst: Tensor, d_dst: Tensor,
+                  ok_dst: Tensor) -> Tensor:
+    """Median relative depth disagreement ``[B, G]`` for scales ``s [B, G]``: source pixels (``rays [B, n, 3]`` at
+    z = 1, depth ``d_src [B, n]``) scaled, moved by the metric ``T_dst_src [B, 4, 4]`` and compared with the
+    destination's scaled depth ``d_dst [B, h, w]`` at the pixel they land on (NaN: too few land)."""
+    B, G = s.shape
+    h, w = d_dst.shape[-2:]
+    P = rays * d_src[..., None]  # [B, n, 3] model units
+    Y = s[..., None, None] * (P @ T_dst_src[:, :3, :3].transpose(-1, -2))[:, None] + T_dst_src[:, None, None, :3, 3]
+    z = Y[..., 2]  # [B, G, n]
+    uv = (Y @ K_dst[:, None].transpose(-1, -2))[..., :2] / z.clamp(min=1e-9)[..., None]
+    inside = (z > 1e-6) & (uv >= 0).all(-1) & (uv[..., 0] < w) & (uv[..., 1] < h) & ok_src[:, None]
+    # bilinear (pixel centres at +0.5 = align_corners=False); only where all four neighbours are valid
+    grid = (uv / uv.new_tensor([w, h]) * 2 - 1).nan_to_num(0.0).clamp(-2, 2)
+    both = torch.stack([d_dst * ok_dst, ok_dst.to(d_dst.dtype)], 1)  # [B, 2, h, w]
+    samp = F.grid_sample(both, grid, mode="bilinear", padding_mode="zeros", align_corners=False)  # [B, 2, G, n]
+    target = samp[:, 0]
+    hit = inside & (samp[:, 1] > 1 - 1e-6)
+    r = ((z - s[..., None] * target).abs() / z.clamp(min=1e-9)).masked_fill(~hit, float("nan"))
+    enough = hit.float().mean(-1) >= 0.02  # the views must overlap somewhere
+    return torch.where(enough, r.nanmedian(-1).values, torch.full_like(s, float("nan")))
+
+
+def consistency_scale(depth: Tensor, K: Tensor, T_world_cam: Tensor, valid: Tensor, pair: Tensor | None = None,
+                      lo: float = 1e-2, hi: float = 1e2, steps: int = 48, refine: int = 2, stride: int = 2) -> Tensor:
+    """The metric scale ``s [B]`` at which two views' depth maps agree once the *known* poses place them.
+
+    For candidate scales, view B's pixels at depth ``s d_B`` are moved into camera A with the metric
+    ``T_camA_camB`` and compared with ``s d_A`` where they land (and A into B); ``s`` minimises the median
+    relative disagreement. Only the known baseline fixes it (a depth map alone has no scale), so it is
+    equation 1 with the baseline measured through the depth maps instead of the predicted cameras.
+    A grid in log s over ``[lo, hi]``, refined ``refine`` times around the best value.
+
+    Args:
+        depth: ``[B, V, h, w]`` model-scale z-depth; ``K [B, V, 3, 3]`` known intrinsics of that grid
+            (pixel centres at +0.5); ``T_world_cam [B, V, 4, 4]`` known poses; ``valid [B, V, h, w]``.
+        pair: ``[B, 2]`` the views to use (default: the largest real baseline).
+        stride: use every ``stride``-th pixel of the source views.
+    Raises:
+        ValueError: when the views never overlap at any candidate scale.
+    """
+    B, V, h, w = depth.shape
+    if pair is None:
+        pair = largest_baseline_pair(T_world_cam)[0]
+    bi = torch.arange(B, device=depth.device)
+    dt = depth.dtype
+    rays_all = pixel_rays(K.to(dt), h, w)[:, :, ::stride, ::stride].reshape(B, V, -1, 3)
+    sub = lambda x: x[:, :, ::stride, ::stride].reshape(B, V, -1)  # noqa: E731
+    d_sub, ok_sub = sub(depth), sub(valid & (depth > 0))
+    a, b = pair[:, 0], pair[:, 1]
+    T_ab = invert_rigid(T_world_cam[bi, a]) @ T_world_cam[bi, b]
+    T_ba = invert_rigid(T_ab)
+
+    def cost(s: Tensor) -> Tensor:
+        c1 = _disagreement(s, rays_all[bi, b], d_sub[bi, b], ok_sub[bi, b], T_ab, K[bi, a].to(dt), depth[bi, a],
+                           valid[bi, a] & (depth[bi, a] > 0))
+        c2 = _disagreement(s, rays_all[bi, a], d_sub[bi, a], ok_sub[bi, a], T_ba, K[bi, b].to(dt), depth[bi, b],
+                           valid[bi, b] & (depth[bi, b] > 0))
+        return torch.stack([c1, c2]).nanmean(0)
+
+    log_s = torch.linspace(float(torch.log(torch.tensor(lo))), float(torch.log(torch.tensor(hi))), steps,
+                           device=depth.device, dtype=dt).expand(B, steps)
+    step = (log_s[0, 1] - log_s[0, 0]).item()
+    for it in range(refine + 1):
+        c = cost(log_s.exp())
+        if bool(torch.isnan(c).all(-1).any()):
+            raise ValueError("depth / extrinsics: the two views never overlap at any scale in "
+                             f"[{lo}, {hi}]; depth_consistency needs views that see common surfaces")
+        best = log_s.gather(1, c.nan_to_num(float("inf")).argmin(-1, keepdim=True))  # [B, 1]
+        if it < refine:
+            log_s = best + torch.linspace(-step, step, steps, device=depth.device, dtype=dt)
+            step = 2 * step / (steps - 1)
+    return best[:, 0].exp()
+
+
 def umeyama_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor]:
     """Sim(3) least-squares fit of all predicted to all known camera poses (V >= 3).
 
@@ -174,6 +255,8 @@ def align_to_world(
         ``known_poses``: place each view's predicted depth with the *known* intrinsics
             (``rec.intrinsics``) and extrinsics, scaled by equation 1's ratio; the predicted poses
             only fix the scale, so their rotation errors cannot shift one view against another.
+        ``depth_consistency``: as ``known_poses``, the scale from :func:`consistency_scale` (the
+            known baseline seen through the depth maps); the predicted poses are not used.
     A reconstruction that is already metric in the world frame (``rec.metric_world``) is passed
     through whatever the mode.
 
@@ -191,10 +274,12 @@ def align_to_world(
         s = torch.ones(B, device=dev, dtype=dt)
         pair = torch.zeros(B, 2, dtype=torch.long, device=dev)
         pts = rec.points
-    elif mode == "known_poses":
+    elif mode in ("known_poses", "depth_consistency"):
         if rec.depth is None or rec.intrinsics is None:
-            raise ValueError("align mode 'known_poses' needs a reconstruction with depth and intrinsics; got None")
+            raise ValueError(f"align mode {mode!r} needs a reconstruction with depth and intrinsics; got None")
         T, s, pair = pair_transform(extrinsics, rec.T_model_cam)  # T reported; only s is used
+        if mode == "depth_consistency":
+            s = consistency_scale(rec.depth, rec.intrinsics, extrinsics, rec.valid, pair)
         cam = unproject_depth(rec.depth * s[:, None, None, None], rec.intrinsics)  # [B, V, h, w, 3]
         pts = transform_points(extrinsics, cam.reshape(B, V, h * w, 3))
     else:  # a similarity from model to world, applied to every view's points
@@ -204,7 +289,7 @@ def align_to_world(
             T, s = umeyama_transform(extrinsics, rec.T_model_cam)
             pair = largest_baseline_pair(extrinsics)[0]
         else:
-            raise ValueError(f"mode must be one of 'pair', 'umeyama', 'known_poses'; got {mode!r}")
+            raise ValueError(f"mode must be one of 'pair', 'umeyama', 'known_poses', 'depth_consistency'; got {mode!r}")
         pts = transform_points(T[:, None], rec.points.reshape(B, V, h * w, 3))
 
     pts = pts.reshape(B, V * h * w, 3)

@@ -119,7 +119,8 @@ class ARGUS(nn.Module):
     Args:
         reconstruction: a :class:`~argus.reconstruction.Reconstruction` backend.
         canonical: the :class:`~argus.camera.CanonicalCamera` to render from.
-        align_mode: ``pair`` (equation 1), ``umeyama`` or ``known_poses``.
+        align_mode: ``pair`` (equation 1), ``umeyama``, ``known_poses`` or ``depth_consistency``
+            (:func:`argus.align.align_to_world`).
         conf_percentile, conf_threshold, workspace: filters, see :func:`align_to_world`.
         radius, radius_world, temperature, background, background_weight: renderer settings,
             see :func:`argus.render.splat`.
@@ -146,8 +147,8 @@ class ARGUS(nn.Module):
             raise ValueError(f"reconstruction must be an argus.reconstruction.Reconstruction; got {type(reconstruction).__name__}")
         if not isinstance(canonical, CanonicalCamera):
             raise ValueError(f"canonical must be an argus.CanonicalCamera; got {type(canonical).__name__}")
-        if align_mode not in ("pair", "umeyama", "known_poses"):
-            raise ValueError(f"align_mode must be one of 'pair', 'umeyama', 'known_poses'; got {align_mode!r}")
+        if align_mode not in ("pair", "umeyama", "known_poses", "depth_consistency"):
+            raise ValueError(f"align_mode must be one of 'pair', 'umeyama', 'known_poses', 'depth_consistency'; got {align_mode!r}")
         self.reconstruction = reconstruction.requires_grad_(False).eval()
         self.canonical = canonical
         self.align_mode = align_mode

@@ -14,7 +14,8 @@ and the two canonical views are compared:
 - ``coverage_ratio``: pixels the RGB-only view covers / pixels the sensor view covers.
 
 Per input view (the reason behind those): depth AbsRel after equation 1's scale against the sensor depth
-at the same pixels, the scale error ``|median(d_sensor / d_rgb) - 1|``, and the relative pose error
+at the same pixels, the scale error ``|median(d_sensor / d_rgb) - 1|``, the AbsRel left at each view's best
+(median) scale (the depth map's shape error alone), and the relative pose error
 between the two cameras (rotation, and translation direction) of the predicted cameras.
 """
 
@@ -85,20 +86,22 @@ def view_metrics(rec, scale: Tensor, sensor_depth: Tensor, K_in: Tensor, T_world
     ref = sensor_depth.flatten(-2).gather(-1, (yi * W + xi).flatten(-2)).reshape(B, V, h, w)
     pred = rec.depth * scale[:, None, None, None]
     ok = (ref > 0) & torch.isfinite(ref) & rec.valid
-    absrel, scale_err = [], []
+    absrel, scale_err, oracle = [], [], []
     for b in range(B):  # per-view summaries (a few dozen views: not a hot path)
         for i in range(V):
             m = ok[b, i]
             r, p = ref[b, i][m], pred[b, i][m]
+            k = float((r / p.clamp(min=1e-9)).median())
             absrel.append(float(((p - r).abs() / r).mean()))
-            scale_err.append(abs(float((r / p.clamp(min=1e-9)).median()) - 1))
+            scale_err.append(abs(k - 1))
+            oracle.append(float(((p * k - r).abs() / r).mean()))  # the depth map's shape error alone
     Tp = rec.T_model_cam
     R_rel_pred = Tp[:, 0, :3, :3].transpose(-1, -2) @ Tp[:, 1, :3, :3]
     R_rel_gt = T_world_cam[:, 0, :3, :3].transpose(-1, -2) @ T_world_cam[:, 1, :3, :3]
     t_pred = (Tp[:, 0, :3, :3].transpose(-1, -2) @ (Tp[:, 1, :3, 3] - Tp[:, 0, :3, 3])[..., None])[..., 0]
     t_gt = (T_world_cam[:, 0, :3, :3].transpose(-1, -2) @ (T_world_cam[:, 1, :3, 3] - T_world_cam[:, 0, :3, 3])[..., None])[..., 0]
     cos = (t_pred * t_gt).sum(-1) / (t_pred.norm(dim=-1) * t_gt.norm(dim=-1)).clamp(min=1e-12)
-    return {"depth_abs_rel": absrel, "scale_error": scale_err,
+    return {"depth_abs_rel": absrel, "scale_error": scale_err, "depth_abs_rel_median_scaled": oracle,
             "rotation_deg": rotation_angle_deg(R_rel_pred.transpose(-1, -2) @ R_rel_gt).tolist(),
             "translation_dir_deg": torch.rad2deg(torch.arccos(cos.clamp(-1, 1))).tolist()}
 
@@ -182,6 +185,7 @@ def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: S
                       "coverage_ratio_min_region": float(min(c["coverage_ratio"] for c in cells)),
                       "view_depth_abs_rel_median": float(np.median(views["depth_abs_rel"])),
                       "view_scale_error_median": float(np.median(views["scale_error"])),
+                      "view_depth_abs_rel_median_scaled": float(np.median(views["depth_abs_rel_median_scaled"])),
                       "rotation_error_deg_median": float(np.median(views["rotation_deg"])),
                       "translation_dir_error_deg_median": float(np.median(views["translation_dir_deg"])),
                       "per_task_region": res[a]}
@@ -228,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for a, s in summary.items():
             print(f"align={a}: canonical depth AbsRel {s['canonical_depth_abs_rel']:.4f}, PSNR {s['canonical_psnr_db']:.2f} dB, "
                   f"coverage {s['coverage_ratio']:.1%} (worst region {s['coverage_ratio_min_region']:.1%}); per view: depth "
-                  f"AbsRel {s['view_depth_abs_rel_median']:.4f}, scale error {s['view_scale_error_median']:.4f}, rotation "
+                  f"AbsRel {s['view_depth_abs_rel_median']:.4f} ({s['view_depth_abs_rel_median_scaled']:.4f} at each view's best scale), scale error {s['view_scale_error_median']:.4f}, rotation "
                   f"{s['rotation_error_deg_median']:.2f} deg, translation direction {s['translation_dir_error_deg_median']:.2f} deg")
         print(f"wrote {out}")
 

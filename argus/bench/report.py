@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import sys
@@ -385,6 +386,9 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         md += "| task, regime | method | demonstrations: success % |\n|---|---|---|\n" + "".join(
             f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | " + ", ".join(f"{n}: {y:.0f} ± {e:.0f}" for n, y, e in pts) + " |\n"
             for (t, r, m), pts in demos.items())
+    rec = Path(results_dir) / "vggt_bench" / "canonical.json"
+    if rec.is_file():
+        md += "\n" + reconstruction_markdown(rec)
     atomic_write_text(md, out)
     if readme is not None:
         text = Path(readme).read_text()
@@ -395,6 +399,33 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         block = f"{README_START}\n{headline_markdown(cells, out.as_posix())}\n\n![success per region]({png.as_posix()})\n{README_END}"
         atomic_write_text(head + block + tail, readme)
     return out, png
+
+
+def reconstruction_markdown(path: str | Path) -> str:
+    """The RGB-only backend against sensor depth (:mod:`argus.bench.reconstruction_eval`'s JSON) as markdown."""
+    d = json.loads(Path(path).read_text())
+    t = d.get("targets", {})
+    model = d.get("model", {})
+    lines = ["## RGB only: the benchmark's VGGT against sensor depth", "",
+             f"`{d['weights']}` ({model.get('steps', '?')} steps, {float(model.get('train_seconds', 0)) / 60:.0f} min of training), "
+             f"tasks {', '.join(d['tasks'])}, {d['layouts']} evaluation layouts per region, expert frames {d['frames']} "
+             f"(`{Path(path).as_posix()}`). Canonical views from RGB alone vs from sensor depth, same observations; "
+             f"targets: depth AbsRel <= {t.get('canonical_depth_abs_rel')}, PSNR >= {t.get('canonical_psnr_db')} dB, "
+             f"coverage >= {100 * float(t.get('coverage_ratio', 0)):.0f}%.", "",
+             "| alignment | canonical depth AbsRel | PSNR (dB) | coverage | worst region | per-view depth AbsRel | scale error "
+             "| rotation error (deg) | translation direction (deg) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for a, r in d["results"].items():
+        lines.append(f"| {a} | {r['canonical_depth_abs_rel']:.3f} | {r['canonical_psnr_db']:.1f} | {100 * r['coverage_ratio']:.0f}% "
+                     f"| {100 * r['coverage_ratio_min_region']:.0f}% | {r['view_depth_abs_rel_median']:.3f} "
+                     f"| {r['view_scale_error_median']:.3f} | {r['rotation_error_deg_median']:.1f} "
+                     f"| {r['translation_dir_error_deg_median']:.1f} |")
+    first = next(iter(d["results"]))
+    lines += ["", f"Per task and region ({first}): canonical depth AbsRel / PSNR dB / coverage.", "",
+              "| task | " + " | ".join(f"({r})" for r in REGIONS) + " |", "|---|" + "---:|" * len(REGIONS)]
+    for task, regs in d["results"][first]["per_task_region"].items():
+        lines.append(f"| {task} | " + " | ".join(
+            f"{regs[r]['depth_abs_rel']:.3f} / {regs[r]['psnr_db']:.1f} / {100 * regs[r]['coverage_ratio']:.0f}%" for r in REGIONS) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def report(paths: Sequence[str]) -> str:

@@ -145,3 +145,39 @@ def test_umeyama_fixes_rotation_with_collinear_cameras():
     rec = model_frame_output(world, T, torch.tensor([0.5], dtype=torch.float64))
     cloud = align_to_world(rec, T, mode="umeyama")
     torch.testing.assert_close(cloud.points, world.reshape(B, -1, 3), atol=1e-5, rtol=0)
+
+
+def _slanted_plane_views(scale: float = 1.0):
+    """Two cameras 0.3 m apart (world x), looking down +z at the plane z = 1.3 + 0.4 x: depth in closed form."""
+    from argus.geometry import pixel_rays
+
+    H, W = 32, 40
+    K = torch.tensor([[30.0, 0, W / 2], [0, 30.0, H / 2], [0, 0, 1]], dtype=torch.float64).expand(1, 2, 3, 3).clone()
+    T = torch.eye(4, dtype=torch.float64).expand(1, 2, 4, 4).clone()
+    T[0, 1, 0, 3] = 0.3
+    rx = pixel_rays(K[0, 0], H, W)[..., 0]
+    depth = torch.stack([(1.3 + 0.4 * cx) / (1 - 0.4 * rx) for cx in (0.0, 0.3)])[None]  # [1, 2, H, W]
+    return depth * scale, K, T
+
+
+def test_consistency_scale_recovers_the_metric_scale():
+    from argus.align import consistency_scale
+
+    depth, K, T = _slanted_plane_views(scale=0.37)  # an emulated model's depth: right shape, unknown scale
+    d2, K2, T2 = (torch.cat([x, x]) for x in (depth, K, T))  # a batch of two, the second at scale 0.37 * 2
+    d2[1] *= 2
+    s = consistency_scale(d2, K2, T2, torch.ones_like(d2, dtype=torch.bool))
+    assert abs(float(s[0]) * 0.37 - 1) < 2e-3 and abs(float(s[1]) * 0.74 - 1) < 2e-3
+    # through the layer's alignment: the cloud lands on the plane in metres
+    from argus.reconstruction import DepthReconstruction
+
+    metric, _, _ = _slanted_plane_views()
+    rec = DepthReconstruction(emulate_model_frame=True, scale=0.37)(torch.rand(1, 2, 3, 32, 40, dtype=torch.float64), K, T, metric)
+    cloud = align_to_world(rec, T, mode="depth_consistency")
+    p = cloud.points[cloud.mask]
+    assert (p[:, 2] - (1.3 + 0.4 * p[:, 0])).abs().max() < 5e-3
+    # views that cannot overlap: a clear error
+    far = T.clone()
+    far[0, 1, :3, :3] = torch.diag(torch.tensor([1.0, -1.0, -1.0], dtype=torch.float64))  # camera 1 looks the other way
+    with pytest.raises(ValueError, match="never overlap"):
+        consistency_scale(depth, K, far, torch.ones_like(depth, dtype=torch.bool))
