@@ -17,6 +17,7 @@ output_dir: ${hydra:runtime.output_dir}
 seed: 0
 device: auto                    # auto | cpu | cuda | cuda:N
 torch_threads: null             # torch.set_num_threads (null = torch's default)
+dist_timeout_min: 120           # torchrun: how long ranks wait at a barrier while rank 0 evaluates (NCCL's default: 10)
 steps: 100000
 batch_size: 64
 num_workers: 4

@@ -43,7 +43,7 @@ def set_rng_state(st: Mapping[str, Any]) -> None:
 
 # Where a run writes or how fast it goes, not what it learns: left out of config_hash.
 _VOLATILE = ("paths", "output_dir", "progress", "resume", "checkpoint_path", "logger", "num_workers", "device",
-             "torch_threads", "save_freq", "keep_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "value_checks")
+             "torch_threads", "dist_timeout_min", "save_freq", "keep_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "value_checks")
 
 
 def config_hash(config: Mapping[str, Any]) -> str:

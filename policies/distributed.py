@@ -10,6 +10,7 @@ same global position on every rank and exact resume works with the same ``WORLD_
 
 from __future__ import annotations
 
+import datetime
 import os
 from collections.abc import Iterator
 from typing import Any
@@ -105,8 +106,12 @@ class Dist:
             self.owns_group = False
 
 
-def init_distributed(device_name: str) -> tuple[Dist, torch.device]:
-    """From torchrun's env (``WORLD_SIZE``, ``RANK``, ``LOCAL_RANK``): join the group, pick the device."""
+def init_distributed(device_name: str, timeout_min: float = 120.0) -> tuple[Dist, torch.device]:
+    """From torchrun's env (``WORLD_SIZE``, ``RANK``, ``LOCAL_RANK``): join the group, pick the device.
+
+    ``timeout_min``: how long a collective waits. The other ranks wait at a barrier while rank 0
+    evaluates in closed loop (periodic and final evaluation, minutes to an hour), longer than the
+    process group's default (10 min for NCCL), which would kill them mid-evaluation."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
         return Dist(), resolve_device(device_name)
@@ -121,7 +126,10 @@ def init_distributed(device_name: str) -> tuple[Dist, torch.device]:
     backend = "nccl" if dev.type == "cuda" else "gloo"
     owns = not torch.distributed.is_initialized()
     if owns:
-        torch.distributed.init_process_group(backend=backend, device_id=dev if dev.type == "cuda" else None)
+        if not float(timeout_min) > 0:
+            raise ValueError(f"timeout_min must be > 0 minutes; got {timeout_min}")
+        torch.distributed.init_process_group(backend=backend, device_id=dev if dev.type == "cuda" else None,
+                                             timeout=datetime.timedelta(minutes=float(timeout_min)))
     return Dist(rank, local_rank, world, owns), dev
 
 

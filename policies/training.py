@@ -96,7 +96,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         raise ValueError(f"steps must be >= 1; got {steps}")
     if (cfg.get("final_eval") or {}).get("enabled") and cfg.get("env") is None:
         raise ValueError("final_eval.enabled=true needs a benchmark to evaluate in (env=bench, dataset=bench); got env=none")
-    dist, device = init_distributed(str(cfg.device))
+    dist, device = init_distributed(str(cfg.device), float(cfg.get("dist_timeout_min") or 120))
     try:
         return _train(cfg, dist, device, steps, get_scheduler, EMAModel, tqdm)
     finally:
