@@ -1,7 +1,7 @@
 """The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
 
     python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
-        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_argus_features, dp_argus_learned_camera, dp_argus_vggt) [jobs=1] [experiment=cpu] \
+        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_kyc_absolute, dp_argus_features, dp_argus_learned_camera, dp_argus_vggt) [jobs=1] [experiment=cpu] \
         [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
     python -m policies.study curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
     python -m argus.bench.report study      # docs/results.md + chart (+ learning curves) from the cell files
@@ -46,7 +46,8 @@ log = logging.getLogger("argus.study")
 METHODS: dict[str, tuple[str, ...]] = {
     "dp_none": ("policy=dp", "preprocess=none"),
     "dp_argus": ("policy=dp", "preprocess=argus"),
-    "dp_kyc": ("policy=dp", "preprocess=kyc"),
+    "dp_kyc": ("policy=dp", "preprocess=kyc"),  # relative actions, as the KYC paper
+    "dp_kyc_absolute": ("policy=dp", "preprocess=kyc", "policy.action_mode=absolute"),  # diagnosis: KYC's rays, DP's actions
     "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
     # end to end through the layer (render online at every step: several times the cost of dp_argus on a CPU)
     "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),

@@ -193,12 +193,20 @@ def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: S
 
 
 def _figure(pictures: dict[str, Any], path: Path) -> None:
+    """One row per task, one column pair per region: (sensor depth | RGB only) canonical views."""
     from PIL import Image
 
+    tasks = sorted({k.split("/")[0] for k in pictures})
+    regions = sorted({k.split("/")[1] for k in pictures})
+    pix = lambda t: t.permute(1, 2, 0).clamp(0, 1).numpy()  # noqa: E731
+    gap = lambda a: np.ones((a.shape[0], 4, 3))  # noqa: E731
     rows = []
-    for key in sorted(pictures):
-        a, b = pictures[key]
-        rows.append(np.concatenate([a.permute(1, 2, 0).clamp(0, 1).numpy(), b.permute(1, 2, 0).clamp(0, 1).numpy()], 1))
+    for t in tasks:
+        cells = []
+        for r in regions:
+            a, b = pictures[f"{t}/{r}"]
+            cells += [pix(a), pix(b), gap(pix(a))]
+        rows.append(np.concatenate(cells[:-1], 1))
     img = (np.concatenate(rows, 0) * 255).astype(np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(img).resize((img.shape[1] * 2, img.shape[0] * 2), Image.NEAREST).save(path)
@@ -219,6 +227,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         meta = {"weights": weights, "tasks": tasks, "layouts": int(args["layouts"]), "frames": frames,
                 "seed": int(args["seed"]), "targets": {"canonical_depth_abs_rel": 0.05, "canonical_psnr_db": 20.0,
                                                        "coverage_ratio": 0.8}}
+        from argus.reconstruction.vggt import file_sha256
+
+        meta["sha256"] = file_sha256(Path(weights) / "model.safetensors")  # which model, whatever the directory holds later
         export_meta = Path(weights) / "argus_vggt.json"
         if export_meta.is_file():
             meta["model"] = json.loads(export_meta.read_text())

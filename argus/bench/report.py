@@ -38,8 +38,8 @@ __all__ = ["Cell", "cell_path", "curves_figure", "demos_figure", "demos_points",
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 
-METHOD_ORDER = ("dp_argus", "dp_argus_features", "dp_argus_learned_camera", "dp_none", "dp_kyc", "dp_vista_depth",
-                "dda_argus", "dda_none")
+METHOD_ORDER = ("dp_argus", "dp_argus_vggt", "dp_argus_features", "dp_argus_learned_camera", "dp_none", "dp_kyc",
+                "dp_kyc_absolute", "dp_vista_depth", "dda_argus", "dda_none")
 """Row order of the study's tables (others follow, sorted)."""
 
 METHOD_LABELS = {
@@ -47,7 +47,9 @@ METHOD_LABELS = {
     "dp_argus_features": "DP + ARGUS + learned features (end to end)",
     "dp_argus_learned_camera": "DP + ARGUS, learned canonical camera",
     "dp_none": "DP (raw cameras)",
-    "dp_kyc": "DP + KYC (Plücker rays)",
+    "dp_kyc": "DP + KYC (Plücker rays, relative actions)",
+    "dp_kyc_absolute": "DP + KYC rays, absolute actions (diagnosis)",
+    "dp_argus_vggt": "DP + ARGUS from RGB only (benchmark VGGT)",
     "dp_vista_depth": "DP + vista_depth (oracle-depth view augmentation)",
     "dda_argus": "3D Diffuser Actor on ARGUS's cloud",
     "dda_none": "3D Diffuser Actor on sensor depth",
