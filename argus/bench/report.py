@@ -414,11 +414,14 @@ def reconstruction_markdown(path: str | Path) -> str:
              f"(`{Path(path).as_posix()}`). Canonical views from RGB alone vs from sensor depth, same observations; "
              f"targets: depth AbsRel <= {t.get('canonical_depth_abs_rel')}, PSNR >= {t.get('canonical_psnr_db')} dB, "
              f"coverage >= {100 * float(t.get('coverage_ratio', 0)):.0f}%.", "",
-             "| alignment | canonical depth AbsRel | PSNR (dB) | coverage | worst region | per-view depth AbsRel | scale error "
-             "| rotation error (deg) | translation direction (deg) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| alignment | canonical depth AbsRel | PSNR (dB) | coverage | worst region | per-view depth AbsRel "
+             "| at each view's best scale | scale error | rotation error (deg) | translation direction (deg) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for a, r in d["results"].items():
+        best = r.get("view_depth_abs_rel_median_scaled")
         lines.append(f"| {a} | {r['canonical_depth_abs_rel']:.3f} | {r['canonical_psnr_db']:.1f} | {100 * r['coverage_ratio']:.0f}% "
                      f"| {100 * r['coverage_ratio_min_region']:.0f}% | {r['view_depth_abs_rel_median']:.3f} "
+                     f"| {'–' if best is None else f'{best:.3f}'} "
                      f"| {r['view_scale_error_median']:.3f} | {r['rotation_error_deg_median']:.1f} "
                      f"| {r['translation_dir_error_deg_median']:.1f} |")
     first = next(iter(d["results"]))
