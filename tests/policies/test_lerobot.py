@@ -88,6 +88,15 @@ def test_argus_diffusion_plugin_trains_with_lerobot_train_and_acts(bench_dataset
 
     res = json.loads((ev / "results.json").read_text())
     assert res["method"] == "argus_diffusion" and len(res["episodes"]) == 2 and all(e["steps"] == 3 for e in res["episodes"])
+    # and LeRobot's own evaluation loop in the benchmark: --env.type=argus_bench (registered by the plugin)
+    le = tmp_path / "lerobot_eval"
+    r = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={saved}", "--policy.device=cpu",
+                        "--env.type=argus_bench", "--env.task=pick_place", "--env.cameras=c", "--env.image_size=32",
+                        "--env.episode_length=3", "--eval.n_episodes=2", "--eval.batch_size=2", "--eval.use_async_envs=false",
+                        "--seed=0", f"--output_dir={le}"], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    info = json.loads((le / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 2
 
 
 def test_argus_processor_step_renders_what_the_policy_renders(bench_dataset_root):
@@ -109,12 +118,3 @@ def test_argus_processor_step_renders_what_the_policy_renders(bench_dataset_root
     assert out[CANONICAL_KEY].shape == (1, 3, 48, 48) and float(out[CANONICAL_KEY].amax()) > 0.1
     torch.testing.assert_close(out[CANONICAL_KEY], want)
     assert step.get_config()["canonical_image_size"] == [48, 48]
-    # and LeRobot's own evaluation loop in the benchmark: --env.type=argus_bench (registered by the plugin)
-    le = tmp_path / "lerobot_eval"
-    r = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={saved}", "--policy.device=cpu",
-                        "--env.type=argus_bench", "--env.task=pick_place", "--env.cameras=c", "--env.image_size=32",
-                        "--env.episode_length=3", "--eval.n_episodes=2", "--eval.batch_size=2", "--eval.use_async_envs=false",
-                        "--seed=0", f"--output_dir={le}"], capture_output=True, text=True, timeout=600, cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-3000:]
-    info = json.loads((le / "eval_info.json").read_text())
-    assert info["overall"]["n_episodes"] == 2
