@@ -85,7 +85,7 @@ vggt-bench: $(STAMP)
 	$(PY) -m argus.bench.generate task=stack episodes=100 root=data/bench_stack_diverse_cpu64 $(VGGT_DATA)
 	$(PY) -m argus.models.vggt.finetune vggt_experiment=bench resume=true
 	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench/export checkpoints/vggt_bench
-	$(PY) -m argus.bench.reconstruction_eval weights=checkpoints/vggt_bench
+	$(PY) -m policies.reconstruction_eval weights=checkpoints/vggt_bench
 
 ## The viewpoint study (docs/results.md): every missing cell of the grid trained with experiment=cpu and evaluated
 ## in the five regions (results/<task>/<regime>/<method>/seed<S>.json, commit them), then the tables and chart.

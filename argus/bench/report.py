@@ -404,7 +404,7 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
 
 
 def reconstruction_markdown(path: str | Path) -> str:
-    """The RGB-only backend against sensor depth (:mod:`argus.bench.reconstruction_eval`'s JSON) as markdown."""
+    """The RGB-only backend against sensor depth (:mod:`policies.reconstruction_eval`'s JSON) as markdown."""
     d = json.loads(Path(path).read_text())
     t = d.get("targets", {})
     model = d.get("model", {})

@@ -1,6 +1,6 @@
 """How well an RGB-only backend (a trained VGGT) stands in for sensor depth, measured where ARGUS uses it.
 
-    python -m argus.bench.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
+    python -m policies.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
         [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair] [out=results/vggt_bench/canonical.json]
 
 For every region (a)-(e) and task, ``layouts`` evaluation episodes (the study's seeds,
@@ -37,7 +37,7 @@ from argus.geometry import rotation_angle_deg
 
 __all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "view_metrics"]
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 DEFAULTS: dict[str, Any] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": 10,
                             "frames": "0,25,50", "seed": 0, "align": "known_poses,pair", "image_size": 64,
                             "out": "results/vggt_bench/canonical.json", "figure": "docs/vggt_bench.png"}

@@ -1,4 +1,4 @@
-"""The RGB-only backend evaluation (argus.bench.reconstruction_eval) against cases with known answers."""
+"""The RGB-only backend evaluation (policies.reconstruction_eval) against cases with known answers."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from argus.bench.reconstruction_eval import canonical_metrics, collect_observations, main, view_metrics
+from policies.reconstruction_eval import canonical_metrics, collect_observations, main, view_metrics
 from argus.reconstruction import DepthReconstruction
 
 
