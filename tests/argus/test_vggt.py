@@ -505,3 +505,19 @@ def test_hydra_config_instantiates_the_backend():
     assert isinstance(rec, VGGTReconstruction) and rec.heads == ("camera", "depth") and rec.image_width == 56
     with pytest.raises(ValueError, match="image_width must be a positive multiple of the patch size 14; got 50"):
         VGGTReconstruction(model=rec.model, image_width=50)
+
+
+def test_committed_benchmark_vggt_loads_and_reconstructs():
+    """checkpoints/vggt_bench (make vggt-bench) loads strictly on a fresh clone, at its stored input width."""
+    from pathlib import Path
+
+    from argus.reconstruction import VGGTReconstruction
+
+    d = Path(__file__).resolve().parents[2] / "checkpoints" / "vggt_bench"
+    rec = VGGTReconstruction(str(d))
+    assert rec.image_width == 70
+    K = torch.tensor([[77.0, 0, 32], [0, 77.0, 32], [0, 0, 1]]).expand(1, 2, 3, 3)
+    T = torch.eye(4).expand(1, 2, 4, 4).clone()
+    T[0, 1, 0, 3] = 0.2
+    out = rec(torch.rand(1, 2, 3, 64, 64, generator=torch.Generator().manual_seed(0)), K, T, None)
+    assert out.depth.shape == (1, 2, 70, 70) and bool(torch.isfinite(out.depth).all()) and bool((out.depth > 0).all())
