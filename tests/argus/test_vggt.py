@@ -509,8 +509,6 @@ def test_hydra_config_instantiates_the_backend():
 
 def test_committed_benchmark_vggt_loads_and_reconstructs():
     """checkpoints/vggt_bench (make vggt-bench) loads strictly on a fresh clone, at its stored input width."""
-    from pathlib import Path
-
     from argus.reconstruction import VGGTReconstruction
 
     d = Path(__file__).resolve().parents[2] / "checkpoints" / "vggt_bench"
