@@ -388,9 +388,9 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         md += "| task, regime | method | demonstrations: success % |\n|---|---|---|\n" + "".join(
             f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | " + ", ".join(f"{n}: {y:.0f} ± {e:.0f}" for n, y, e in pts) + " |\n"
             for (t, r, m), pts in demos.items())
-    rec = Path(results_dir) / "vggt_bench" / "canonical.json"
-    if rec.is_file():
-        md += "\n" + reconstruction_markdown(rec)
+    recs = sorted((Path(results_dir) / "vggt_bench").glob("*.json"))
+    if recs:
+        md += "\n## RGB only: the benchmark's VGGT against sensor depth\n\n" + "\n".join(reconstruction_markdown(r) for r in recs)
     atomic_write_text(md, out)
     if readme is not None:
         text = Path(readme).read_text()
@@ -408,10 +408,11 @@ def reconstruction_markdown(path: str | Path) -> str:
     d = json.loads(Path(path).read_text())
     t = d.get("targets", {})
     model = d.get("model", {})
-    lines = ["## RGB only: the benchmark's VGGT against sensor depth", "",
-             f"`{d['weights']}` ({model.get('steps', '?')} steps, {float(model.get('train_seconds', 0)) / 60:.0f} min of training), "
+    lines = [f"### `{Path(path).as_posix()}`", "",
+             f"`{d['weights']}` ({model.get('steps', '?')} steps, {float(model.get('train_seconds', 0)) / 60:.0f} min of training"
+             + (f" from `{model['init']}`" if model.get("init") else "") + "), "
              f"tasks {', '.join(d['tasks'])}, {d['layouts']} evaluation layouts per region, expert frames {d['frames']} "
-             f"(`{Path(path).as_posix()}`). Canonical views from RGB alone vs from sensor depth, same observations; "
+             f"; model sha256 {str(d.get('sha256', '?'))[:12]}. Canonical views from RGB alone vs from sensor depth, same observations; "
              f"targets: depth AbsRel <= {t.get('canonical_depth_abs_rel')}, PSNR >= {t.get('canonical_psnr_db')} dB, "
              f"coverage >= {100 * float(t.get('coverage_ratio', 0)):.0f}%.", "",
              "| alignment | canonical depth AbsRel | PSNR (dB) | coverage | worst region | per-view depth AbsRel "

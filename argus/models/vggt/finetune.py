@@ -308,7 +308,8 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
         result["eval"] = ev
     if cfg.get("export", True):
         result["export"] = str(export_model(final, out_dir / "export", d["image_size"], {
-            "steps": step, "train_seconds": result["seconds"], "data": roots, "eval": result.get("eval")}))
+            "steps": step, "train_seconds": result["seconds"], "data": roots, "eval": result.get("eval"),
+            "init": str(m["weights"]) if m.get("weights") else None}))
     return result
 
 
