@@ -202,6 +202,10 @@ class ARGUS(nn.Module):
                 rec.features = self._features_on_grid(images, intrinsics, rec.intrinsics, rec.points.shape[2:4])
         with record_function("argus.align"):
             cloud = align_to_world(rec, extrinsics, self.align_mode, self.conf_percentile, self.conf_threshold, self.workspace)
+        return self.render(cloud)
+
+    def render(self, cloud: AlignedCloud) -> ARGUSOutput:
+        """Splat an aligned cloud (:func:`argus.align.align_to_world`) from the canonical camera."""
         with record_function("argus.render"):
             B = cloud.points.shape[0]
             K, T = self.canonical.batch(B)

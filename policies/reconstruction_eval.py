@@ -146,9 +146,10 @@ def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: S
     from argus.layer import validate_views
     from policies.common import gather_views, obs_to_batch
 
+    from argus.align import align_to_world
+
     ref = _layer(["reconstruction=depth"])
-    rgb = {a: _layer(["reconstruction=vggt", f"reconstruction.weights={weights}", "reconstruction.image_width=null",
-                      f"preprocess.layer.align_mode={a}"]) for a in aligns}
+    L = _layer(["reconstruction=vggt", f"reconstruction.weights={weights}", "reconstruction.image_width=null"]).layer
     res: dict[str, Any] = {a: {} for a in aligns}
     pictures: dict[str, Any] = {}
     for task in tasks:
@@ -161,12 +162,11 @@ def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: S
             img, K, T, dep = (x.flatten(0, 1) for x in (views["images"], views["K"], views["T_world_cam"], views["depth"]))
             if dep.ndim == 5:
                 dep = dep[:, :, 0]
-            for a, pre in rgb.items():
-                out, _, _ = pre.run_layer(batch)
+            im, Kv, Tv, _ = validate_views(img, K, T, None)
+            rec = L.reconstruction(im, Kv, Tv, None)  # once: the alignment modes share it
+            for a in aligns:
+                out = L.render(align_to_world(rec, Tv, a, L.conf_percentile, L.conf_threshold, L.workspace))
                 cm = canonical_metrics(out_ref.image, out_ref.depth, out_ref.mask, out.image, out.depth, out.mask)
-                L = pre.layer
-                im, Kv, Tv, _ = validate_views(img, K, T, None)
-                rec = L.reconstruction(im, Kv, Tv, None)
                 vm = view_metrics(rec, out.cloud.scale, dep, K, T)
                 res[a].setdefault(task, {})[region] = {**cm, "views": vm}
                 if a == aligns[0]:
