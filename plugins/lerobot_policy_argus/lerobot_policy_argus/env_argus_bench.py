@@ -106,20 +106,35 @@ class ArgusBenchEnvConfig(EnvConfig):
         self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, **{f"pixels/{c}": f"{OBS_IMAGES}.{c}" for c in CAMERA_NAMES}}
 
     @property
+    def package_name(self) -> str:
+        return GYM_NAMESPACE
+
+    @property
     def gym_kwargs(self) -> dict:
-        return {"task": self.task, "image_size": int(self.image_size), "cameras": self.cameras,
-                "max_episode_steps": self.episode_length, "render_mode": self.render_mode}
+        # episode_length, not max_episode_steps: gym.make would take that for its own TimeLimit wrapper
+        return {"image_size": int(self.image_size), "cameras": self.cameras, "episode_length": self.episode_length,
+                "render_mode": self.render_mode, "depth_unit": self.depth_unit}
 
-    def make_one(self) -> LeRobotBenchEnv:
-        from argus.bench.env import TabletopEnv
 
-        return LeRobotBenchEnv(TabletopEnv(**self.gym_kwargs), self.depth_unit)
+GYM_NAMESPACE = "gym_argus_bench"
 
-    def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, gym.vector.VectorEnv]]:
-        if int(n_envs) < 1:
-            raise ValueError(f"n_envs must be >= 1; got {n_envs}")
-        cls = gym.vector.AsyncVectorEnv if (use_async_envs and n_envs > 1) else gym.vector.SyncVectorEnv
-        kwargs: dict[str, Any] = {"context": "forkserver"} if cls is gym.vector.AsyncVectorEnv else {}
-        from gymnasium.vector import AutoresetMode
 
-        return {self.type: {0: cls([self.make_one for _ in range(int(n_envs))], autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)}}
+def make_env(task: str, image_size: int = 64, cameras: str = "a", episode_length: int | None = None,
+             render_mode: str | None = "rgb_array", depth_unit: str = "mm") -> LeRobotBenchEnv:
+    """The gym entry point of ``gym_argus_bench/<task>``, which LeRobot's ``EnvConfig.create_envs`` makes."""
+    from argus.bench.env import TabletopEnv
+
+    return LeRobotBenchEnv(TabletopEnv(task, image_size=image_size, cameras=cameras, max_episode_steps=episode_length,
+                                       render_mode=render_mode), depth_unit)
+
+
+def register_gym_envs() -> None:
+    """``gym_argus_bench/pick_place`` and ``gym_argus_bench/stack`` (idempotent)."""
+    from argus.bench.tasks import TASKS
+
+    for task in TASKS:
+        if f"{GYM_NAMESPACE}/{task}" not in gym.registry:
+            gym.register(id=f"{GYM_NAMESPACE}/{task}", entry_point=make_env, kwargs={"task": task})
+
+
+register_gym_envs()
