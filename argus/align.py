@@ -17,6 +17,7 @@ poses place both views' depth maps, and s is the scale at which they agree with 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -115,12 +116,17 @@ def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Te
     Expanding ``P_W = R_wA s R_mA^T (P_m - t_mA) + t_wA``. Returns the transform, ``s`` and the pair.
     """
     s, pair = metric_scale(T_world_cam, T_model_cam)
+    return _pair_similarity(T_world_cam, T_model_cam, s, pair), s, pair
+
+
+def _pair_similarity(T_world_cam: Tensor, T_model_cam: Tensor, s: Tensor, pair: Tensor) -> Tensor:
+    """``T_world_camA * S(s) * T_camA_model`` for camera A = ``pair[:, 0]``."""
     a = pair[:, 0, None, None, None].expand(-1, 1, 4, 4)
     T_wA = T_world_cam.gather(1, a)[:, 0]
     T_mA = T_model_cam.gather(1, a)[:, 0]
     R = T_wA[:, :3, :3] @ T_mA[:, :3, :3].transpose(-1, -2)
     t = T_wA[:, :3, 3] - s[:, None] * (R @ T_mA[:, :3, 3, None])[..., 0]
-    return _similarity(s, R, t), s, pair
+    return _similarity(s, R, t)
 
 
 def _disagreement(s: Tensor, rays: Tensor, d_src: Tensor, ok_src: Tensor, T_dst_src: Tensor, K_dst: Tensor, d_dst: Tensor,
@@ -169,22 +175,19 @@ def consistency_scale(depth: Tensor, K: Tensor, T_world_cam: Tensor, valid: Tens
         pair = largest_baseline_pair(T_world_cam)[0]
     bi = torch.arange(B, device=depth.device)
     dt = depth.dtype
-    rays_all = pixel_rays(K.to(dt), h, w)[:, :, ::stride, ::stride].reshape(B, V, -1, 3)
-    sub = lambda x: x[:, :, ::stride, ::stride].reshape(B, V, -1)  # noqa: E731
-    d_sub, ok_sub = sub(depth), sub(valid & (depth > 0))
+    ok = valid & (depth > 0)
     a, b = pair[:, 0], pair[:, 1]
     T_ab = invert_rigid(T_world_cam[bi, a]) @ T_world_cam[bi, b]
-    T_ba = invert_rigid(T_ab)
+    # per direction (source -> destination): the source's strided rays, depth and mask, the destination's maps
+    view = lambda i: (pixel_rays(K[bi, i].to(dt), h, w)[:, ::stride, ::stride].reshape(B, -1, 3),  # noqa: E731
+                      depth[bi, i, ::stride, ::stride].reshape(B, -1), ok[bi, i, ::stride, ::stride].reshape(B, -1))
+    dst = lambda i: (K[bi, i].to(dt), depth[bi, i], ok[bi, i])  # noqa: E731
+    b_into_a, a_into_b = (*view(b), T_ab, *dst(a)), (*view(a), invert_rigid(T_ab), *dst(b))
 
     def cost(s: Tensor) -> Tensor:
-        c1 = _disagreement(s, rays_all[bi, b], d_sub[bi, b], ok_sub[bi, b], T_ab, K[bi, a].to(dt), depth[bi, a],
-                           valid[bi, a] & (depth[bi, a] > 0))
-        c2 = _disagreement(s, rays_all[bi, a], d_sub[bi, a], ok_sub[bi, a], T_ba, K[bi, b].to(dt), depth[bi, b],
-                           valid[bi, b] & (depth[bi, b] > 0))
-        return torch.stack([c1, c2]).nanmean(0)
+        return torch.stack([_disagreement(s, *b_into_a), _disagreement(s, *a_into_b)]).nanmean(0)
 
-    log_s = torch.linspace(float(torch.log(torch.tensor(lo))), float(torch.log(torch.tensor(hi))), steps,
-                           device=depth.device, dtype=dt).expand(B, steps)
+    log_s = torch.linspace(math.log(lo), math.log(hi), steps, device=depth.device, dtype=dt).expand(B, steps)
     step = (log_s[0, 1] - log_s[0, 0]).item()
     for it in range(refine + 1):
         c = cost(log_s.exp())
@@ -277,9 +280,12 @@ def align_to_world(
     elif mode in ("known_poses", "depth_consistency"):
         if rec.depth is None or rec.intrinsics is None:
             raise ValueError(f"align mode {mode!r} needs a reconstruction with depth and intrinsics; got None")
-        T, s, pair = pair_transform(extrinsics, rec.T_model_cam)  # T reported; only s is used
-        if mode == "depth_consistency":
+        if mode == "known_poses":
+            T, s, pair = pair_transform(extrinsics, rec.T_model_cam)  # T reported; only s is used
+        else:  # the predicted poses only enter the reported T
+            pair = largest_baseline_pair(extrinsics)[0]
             s = consistency_scale(rec.depth, rec.intrinsics, extrinsics, rec.valid, pair)
+            T = _pair_similarity(extrinsics, rec.T_model_cam, s, pair)
         cam = unproject_depth(rec.depth * s[:, None, None, None], rec.intrinsics)  # [B, V, h, w, 3]
         pts = transform_points(extrinsics, cam.reshape(B, V, h * w, 3))
     else:  # a similarity from model to world, applied to every view's points
