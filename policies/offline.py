@@ -1,6 +1,6 @@
 """Offline action error of a trained head on dataset frames (training or held-out episodes).
 
-    python -m policies.offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [seed=0]
+    python -m policies.offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [seed=0] [starts=false]
 
 For ``frames`` frames drawn evenly from the dataset, the head predicts its action chunk from the
 frame's observation history (what ``select_action`` would execute: ``n_action_steps`` actions)
@@ -10,7 +10,9 @@ and the chunk is compared with the expert's actions at the same steps:
 - ``hold_cm``: the same for "hold still" (the current end-effector position): a floor to beat;
 - ``yaw_deg`` (if the action has a yaw), ``grip_wrong``: gripper command on the wrong side of 0.5.
 
-Steps past the episode end (padding) are left out. Use it on the training dataset (does the head
+``starts=true`` uses the first frame of every episode instead (what a rollout sees at reset: a
+head that fits its data on average can still miss its first chunk). Steps past the episode end
+(padding) are left out. Use it on the training dataset (does the head
 fit its data?) and on a held-out one written with another ``seed`` (does it generalise?).
 """
 
@@ -53,7 +55,7 @@ def _frames_dataset(policy: nn.Module, root: str | Path):
 
 
 def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_size: int = 64,
-                  seed: int = 0) -> dict[str, Any]:
+                  seed: int = 0, starts: bool = False) -> dict[str, Any]:
     """Predicted vs expert action chunks on ``frames`` frames of the dataset at ``root`` (see the module doc)."""
     from policies.factory import batch_to_device
 
@@ -61,7 +63,11 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
         raise ValueError(f"frames must be >= 1; got {frames}")
     ds = _frames_dataset(policy, root)
     dev = next(policy.parameters()).device
-    idx = np.unique(np.linspace(0, len(ds) - 1, min(frames, len(ds))).round().astype(int))
+    if starts:
+        first = np.unique(np.asarray(ds.start))
+        idx = first[np.unique(np.linspace(0, len(first) - 1, min(frames, len(first))).round().astype(int))]
+    else:
+        idx = np.unique(np.linspace(0, len(ds) - 1, min(frames, len(ds))).round().astype(int))
     cfg = policy.config
     start, n = cfg.n_obs_steps - 1, cfg.n_action_steps
     gen = torch.Generator().manual_seed(int(seed))
@@ -87,7 +93,7 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
     v = torch.cat(valid).flatten().cpu()
     pick = lambda xs: torch.cat(xs).flatten().cpu()[v].numpy()  # noqa: E731
     p, h, g = pick(pos) * 100, pick(hold) * 100, pick(grip)
-    out = {"root": str(root), "frames": int(len(idx)), "steps": int(v.sum()),
+    out = {"root": str(root), "frames": int(len(idx)), "starts": bool(starts), "steps": int(v.sum()),
            "pos_cm": {"mean": float(p.mean()), "median": float(np.median(p)), "p90": float(np.percentile(p, 90))},
            "hold_cm": {"mean": float(h.mean()), "median": float(np.median(h))},
            "grip_wrong": float(g.mean())}
@@ -98,7 +104,7 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
 
 
 def _parse(argv: Sequence[str]) -> dict[str, str]:
-    return parse_kv(argv, ("checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema"), ("checkpoint", "root"),
+    return parse_kv(argv, ("checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema", "starts"), ("checkpoint", "root"),
                     "python -m policies.offline checkpoint=PATH root=DATASET")
 
 
@@ -108,7 +114,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     def body() -> None:
         a = _parse(list(sys.argv[1:] if argv is None else argv))
         policy, ckpt = load_policy(a["checkpoint"], a.get("device", "cpu"), a.get("use_ema", "true").lower() != "false")
-        res = offline_error(policy, a["root"], int(a.get("frames", 256)), int(a.get("batch_size", 64)), int(a.get("seed", 0)))
+        starts = a.get("starts", "false").lower()
+        if starts not in ("true", "false"):
+            raise ValueError(f"starts must be true or false; got {a['starts']!r}")
+        res = offline_error(policy, a["root"], int(a.get("frames", 256)), int(a.get("batch_size", 64)), int(a.get("seed", 0)),
+                            starts == "true")
         res["checkpoint"], res["step"] = str(a["checkpoint"]), int(ckpt["step"])
         print(json.dumps(res, indent=1))
 

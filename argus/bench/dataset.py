@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from argus.bench.cameras import REGIMES
+from argus.bench.cameras import REGIMES, resolve_cameras
 from argus.bench.env import ACTION_NAMES, CONTROL_HZ, STATE_NAMES, TabletopEnv
 from argus.bench.scene import CAMERA_NAMES
 from argus.bench.tasks import TASKS
@@ -111,10 +111,15 @@ def episode_seed(seed: int, episode: int, attempt: int) -> int:
 
 
 def record_demo(
-    env: TabletopEnv, seed: int, cameras: Any, settle_steps: int = 4
+    env: TabletopEnv, seed: int, cameras: Any, settle_steps: int = 4, repose_every: int = 0
 ) -> tuple[list[dict[str, np.ndarray]], bool]:
-    """Run the expert once; return the frames (observation + action) and whether it succeeded."""
+    """Run the expert once; return the frames (observation + action) and whether it succeeded.
+
+    ``repose_every = k > 0`` draws a new camera pair from ``cameras`` (a regime or region name) every
+    ``k`` frames, from a stream seeded by ``seed`` (the per-frame calibration records each pair).
+    """
     obs, info = env.reset(seed=seed, options={"cameras": cameras})
+    cam_rng = np.random.default_rng([int(seed), 104729]) if repose_every > 0 else None
     expert = env.expert()
     frames: list[dict[str, np.ndarray]] = []
     extra = 0
@@ -123,6 +128,9 @@ def record_demo(
             if info["is_success"] or extra >= settle_steps:
                 break
             extra += 1
+        if cam_rng is not None and frames and len(frames) % repose_every == 0:
+            env.set_cameras(resolve_cameras(cameras, cam_rng, env.fovy))
+            obs = env.observe()
         action = expert.act()
         frames.append({**obs, "action": action})
         obs, _, _, _, info = env.step(action)
@@ -152,6 +160,7 @@ class GenerateConfig:
     image_writer_threads: int = 2
     progress: bool = True
     video: bool = False             # LeRobot's video format: RGB as AV1, depth as lossless 12-bit HEVC (log-quantised)
+    repose_every: int = 0           # k > 0: a new camera pair every k frames (3D-model training data, not policies)
 
     def validate(self) -> None:
         if self.task not in TASKS:
@@ -164,6 +173,10 @@ class GenerateConfig:
             raise ValueError(f"image_size must be in [16, 1024]; got {self.image_size}")
         if not self.root:
             raise ValueError("root must be a directory path; got ''")
+        if self.repose_every < 0:
+            raise ValueError(f"repose_every must be >= 0 (0: one camera pair per demonstration); got {self.repose_every}")
+        if self.repose_every and self.regime == "fixed":
+            raise ValueError("repose_every > 0 needs regime=diverse (the fixed regime has one camera pair); got regime='fixed'")
 
     @property
     def resolved_repo_id(self) -> str:
@@ -193,7 +206,8 @@ def _is_complete(root: Path) -> dict[str, Any] | None:
 _WORKER_ENV: dict[tuple, TabletopEnv] = {}
 
 
-def _demo_job(task: str, image_size: int, regime: str, seed: int, episode: int, max_attempts: int) -> dict[str, Any]:
+def _demo_job(task: str, image_size: int, regime: str, seed: int, episode: int, max_attempts: int,
+              repose_every: int = 0) -> dict[str, Any]:
     """One successful demonstration (retrying new seeds); runs in a worker process or in-process."""
     key = (task, image_size)
     env = _WORKER_ENV.get(key)
@@ -201,7 +215,7 @@ def _demo_job(task: str, image_size: int, regime: str, seed: int, episode: int, 
         env = _WORKER_ENV[key] = TabletopEnv(task, image_size=(image_size, image_size), cameras=regime)
     for attempt in range(max_attempts):
         s = episode_seed(seed, episode, attempt)
-        frames, ok = record_demo(env, s, regime)
+        frames, ok = record_demo(env, s, regime, repose_every=repose_every)
         if ok:
             return {
                 "episode": episode,
@@ -225,7 +239,7 @@ def _demo_stream(cfg: GenerateConfig):
     workers = _default_workers() if cfg.workers < 0 else cfg.workers
     if workers == 0:
         for i in range(cfg.episodes):
-            yield _demo_job(*args, i, cfg.max_attempts)
+            yield _demo_job(*args, i, cfg.max_attempts, cfg.repose_every)
         return
     import multiprocessing as mp
     from collections import deque
@@ -239,7 +253,7 @@ def _demo_stream(cfg: GenerateConfig):
         nxt = 0
         while nxt < cfg.episodes or pending:
             while nxt < cfg.episodes and len(pending) < 2 * workers + 1:  # bounded look-ahead (memory)
-                pending.append(pool.submit(_demo_job, *args, nxt, cfg.max_attempts))
+                pending.append(pool.submit(_demo_job, *args, nxt, cfg.max_attempts, cfg.repose_every))
                 nxt += 1
             yield pending.popleft().result()
     finally:
@@ -272,9 +286,9 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     cfg.validate()
     root = Path(cfg.root).expanduser().resolve()
     done = _is_complete(root)
-    keys = ("task", "regime", "episodes", "seed", "image_size")
+    keys = ("task", "regime", "episodes", "seed", "image_size", "repose_every")
     if root.exists():
-        same = done is not None and all(done.get("config", {}).get(k) == getattr(cfg, k) for k in keys)
+        same = done is not None and all(done.get("config", {}).get(k, getattr(GenerateConfig, k)) == getattr(cfg, k) for k in keys)
         if same and not cfg.overwrite:
             print(f"{root} already holds this complete dataset; nothing to do (overwrite=true to regenerate)")
             return done  # type: ignore[return-value]

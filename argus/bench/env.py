@@ -180,6 +180,10 @@ class TabletopEnv(gym.Env):
     def render_camera(self, camera: str | int, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         return self.renderer.render(self.data, camera, depth)
 
+    def observe(self) -> dict[str, np.ndarray]:
+        """The current state's observation from the current cameras (after :meth:`set_cameras`)."""
+        return self._obs()
+
     # -- gym API -----------------------------------------------------------------------------
     def _obs(self) -> dict[str, np.ndarray]:
         obs: dict[str, np.ndarray] = {}

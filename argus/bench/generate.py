@@ -29,6 +29,8 @@ _HELP_OPTIONS = {
     "workers": "simulation worker processes (-1: cpu_count - 1, at most 4; 0: simulate in the writer process)",
     "image_writer_threads": "threads of lerobot's asynchronous image writer",
     "progress": "show a progress bar",
+    "video": "LeRobot's video format (RGB AV1, depth lossless HEVC) instead of PNG frames",
+    "repose_every": "k > 0: a new camera pair every k frames (diverse regime; 3D-model training data, not policies)",
 }
 
 

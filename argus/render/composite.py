@@ -47,12 +47,11 @@ def soft_zbuffer(
     z, w = frags.z.to(dt), frags.weight.to(dt)
     z_near = torch.full((P,), float("inf"), device=dev, dtype=dt)
     z_near = z_near.scatter_reduce(0, frags.pixel, z.detach(), reduce="amin")
-    a = w * torch.exp((z_near[frags.pixel] - z) / temperature)
-    # One gather of [f, 1] per fragment; a z and w ride along as their own columns.
-    f1 = torch.cat([features, features.new_ones(features.shape[0], 1)], dim=-1)
-    vals = torch.cat([f1[frags.point] * a[:, None], (a * z)[:, None], w[:, None]], dim=-1)
-    acc = torch.zeros(P, C + 3, device=dev, dtype=dt).index_add(0, frags.pixel, vals)
-    sum_af, sum_a, sum_az, sum_w = acc[:, :C], acc[:, C], acc[:, C + 1], acc[:, C + 2]
+    a = w * torch.exp((z_near.index_select(0, frags.pixel) - z) / temperature)
+    # Features and the three scalar sums accumulate separately: no [M, C + 3] concatenation per call.
+    sum_af = torch.zeros(P, C, device=dev, dtype=dt).index_add(0, frags.pixel, features.index_select(0, frags.point) * a[:, None])
+    sums = torch.zeros(P, 3, device=dev, dtype=dt).index_add(0, frags.pixel, torch.stack([a, a * z, w], dim=-1))
+    sum_a, sum_az, sum_w = sums.unbind(-1)
     bg = torch.as_tensor(background, device=dev, dtype=dt).expand(C)
     hit = sum_a > 0
     safe = torch.where(hit, sum_a, torch.ones_like(sum_a))

@@ -305,6 +305,36 @@ def test_generate_dataset_round_trip(tmp_path):
         )
 
 
+def test_repose_every_draws_a_new_pair_every_k_frames():
+    """3D-model training data: the calibration changes every k frames, the images follow it, and the
+    demonstration (states, actions) is the one recorded without reposing."""
+    from argus.bench.dataset import GenerateConfig, record_demo
+
+    env = TabletopEnv("pick_place", image_size=32)
+    plain, ok0 = record_demo(env, 3, "diverse")
+    frames, ok = record_demo(env, 3, "diverse", repose_every=4)
+    assert ok and ok0 and len(frames) == len(plain)
+    np.testing.assert_array_equal(np.stack([f["action"] for f in frames]), np.stack([f["action"] for f in plain]))
+    T = np.stack([f["camera.cam0.T_world_cam"] for f in frames])
+    change = np.flatnonzero(np.abs(np.diff(T, axis=0)).max(1) > 1e-6) + 1
+    np.testing.assert_array_equal(change, np.arange(4, len(frames), 4))
+    # every frame's depth, unprojected with that frame's own calibration, puts the table top at z = 0
+    # (stale calibration after a repose would scatter it)
+    for f in frames:
+        for cam in ("cam0", "cam1"):
+            depth = torch.from_numpy(f[f"observation.depth.{cam}"]).double()
+            K = torch.from_numpy(f[f"camera.{cam}.K"].reshape(3, 3)).double()
+            Tw = torch.from_numpy(f[f"camera.{cam}.T_world_cam"].reshape(4, 4)).double()
+            pw = transform_points(Tw, unproject_depth(depth, K).reshape(-1, 3))[depth.reshape(-1) > 0]
+            assert (pw[:, 2].abs() < 2e-3).double().mean() > 0.4
+    assert not np.array_equal(frames[9]["observation.images.cam0"], plain[9]["observation.images.cam0"])
+    with pytest.raises(ValueError, match="repose_every"):
+        GenerateConfig(regime="fixed", repose_every=4).validate()
+    with pytest.raises(ValueError, match="repose_every"):
+        GenerateConfig(regime="diverse", repose_every=-1).validate()
+    env.close()
+
+
 def test_interrupted_generation_leaves_no_corrupt_dataset(tmp_path):
     from lerobot.datasets import LeRobotDataset
 

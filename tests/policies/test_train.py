@@ -159,6 +159,39 @@ def test_batched_and_one_at_a_time_evaluation_agree(bench_dataset_root, tmp_path
     assert len({tuple(np.round(e["final_state"], 4)) for e in one.episodes}) == len(one.episodes)
 
 
+@pytest.mark.parametrize("preprocess", ["none", "kyc", "argus", "vista_depth"])
+def test_the_env_feeds_a_head_what_training_fed_it(bench_dataset_root, tmp_path, preprocess):
+    """A training layout replayed in the env: its first observation, through the evaluation path
+    (to_policy_observation -> select_action), gives the head the same views and the same first action
+    as the dataset frame through the training path (a mismatch would fail a baseline silently)."""
+    from argus.bench.env import TabletopEnv
+    from argus.bench.evaluate import to_policy_observation
+    from policies.build import build
+    from policies.common import obs_to_batch
+
+    cfg = compose_train(["experiment=cpu", f"preprocess={preprocess}", f"dataset.root={bench_dataset_root}",
+                         "dataset.generate.episodes=2", "dataset.generate.image_size=32", "precompute_views=false",
+                         "progress=false", f"output_dir={tmp_path}"])
+    b = build(cfg)
+    policy, ds = b["policy"].eval(), b["dataset"]
+    seed = json.loads((bench_dataset_root / "meta" / "argus_bench.json").read_text())["episodes"][0]["seed"]
+    batch = torch.utils.data.default_collate([ds[0]])
+    obs = {k: v for k, v in batch.items() if k != "action" and not k.endswith("_is_pad")}
+    env = TabletopEnv("pick_place", image_size=32)
+    first, _ = env.reset(seed=seed, options={"cameras": "fixed"})
+    env.close()
+    live = obs_to_batch(to_policy_observation(first, "pick"), torch.device("cpu"))
+    with torch.no_grad():
+        v_train = policy.preprocess(obs)["views"][:, -1]
+        v_env = policy.preprocess({k: v[:, None] for k, v in live.items()})["views"][:, 0]
+    torch.testing.assert_close(v_env, v_train, rtol=0, atol=0)
+    torch.testing.assert_close(live["observation.state"], obs["observation.state"][:, -1], rtol=0, atol=0)
+    noise = torch.randn(1, policy.config.horizon, policy.action_dim, generator=torch.Generator().manual_seed(0))
+    chunk = policy.predict_action_chunk(obs, noise=noise)
+    policy.reset()
+    torch.testing.assert_close(policy.select_action(live, noise=noise), chunk[:, 0], rtol=0, atol=0)
+
+
 def test_offline_action_error(bench_dataset_root, tmp_path):
     """policies.offline: a head's chunk error on dataset frames, beside the hold-still floor computed here."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -182,6 +215,13 @@ def test_offline_action_error(bench_dataset_root, tmp_path):
     assert res["frames"] == len(ep) and res["steps"] == len(hold)
     assert res["hold_cm"]["mean"] == pytest.approx(np.mean(hold), rel=1e-4)
     assert np.isfinite(res["pos_cm"]["mean"]) and 0.0 <= res["grip_wrong"] <= 1.0 and "yaw_deg" in res
+    # starts=true: the first frame of each episode only (what a rollout sees at reset)
+    first = np.flatnonzero(np.r_[True, np.diff(ep) != 0])
+    res0 = offline_error(policy, bench_dataset_root, frames=10**6, starts=True)
+    hold0 = [np.linalg.norm(act[j, :3] - state[i, :3]) * 100 for i in first for j in range(i, i + c.n_action_steps)]
+    assert res0["frames"] == len(first) == 2 and res0["starts"] is True
+    assert res0["hold_cm"]["mean"] == pytest.approx(np.mean(hold0), rel=1e-4)
+    assert main([f"checkpoint={out['checkpoint']}", f"root={bench_dataset_root}", "starts=maybe"]) == 2
     assert main([f"checkpoint={tmp_path / 'nope.pt'}", f"root={bench_dataset_root}"]) == 2
     assert main([f"checkpoint={out['checkpoint']}"]) == 2  # root is required
     assert main([f"checkpoint={out['checkpoint']}", f"root={tmp_path}"]) == 2  # not a dataset
