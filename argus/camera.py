@@ -9,7 +9,7 @@ import torch
 from torch import Tensor, nn
 
 from argus.checks import check_image_size, check_intrinsics, check_rigid, check_shape
-from argus.geometry import intrinsics_from_fov, look_at, pose_from_axis_angle, transform_points, invert_rigid
+from argus.geometry import intrinsics_from_fov, invert_rigid, look_at, pose_from_axis_angle, rotation_angle_deg, transform_points
 
 __all__ = ["CanonicalCamera"]
 
@@ -278,6 +278,14 @@ class CanonicalCamera(nn.Module):
         # Right-multiplying by diag(f_x, f_y, 1) scales the focal lengths and keeps the principal point.
         lf = self.limits[2] * torch.tanh(self.log_f / self.limits[2])
         return self.K_base @ torch.diag(torch.cat([lf.exp(), lf.new_ones(1)]))
+
+    def offset(self) -> dict[str, float]:
+        """How far a learned camera has moved from its base: rotation (degrees), translation (metres), focal scales."""
+        with torch.no_grad():
+            T_rel = invert_rigid(self.T_base) @ self.T_world_cam
+            fx, fy = (self.K[0, 0] / self.K_base[0, 0]).item(), (self.K[1, 1] / self.K_base[1, 1]).item()
+            return {"rotation_deg": float(rotation_angle_deg(T_rel[:3, :3])), "translation_m": float(T_rel[:3, 3].norm()),
+                    "focal_scale_x": fx, "focal_scale_y": fy}
 
     def batch(self, B: int) -> tuple[Tensor, Tensor]:
         """``K [B, 3, 3]`` and ``T_world_cam [B, 4, 4]`` for a batch of size ``B``."""

@@ -1,13 +1,15 @@
 """The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
 
     python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
-        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_kyc_absolute, dp_argus_features, dp_argus_learned_camera, dp_argus_vggt) [jobs=1] [experiment=cpu] \
+        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_kyc_absolute, dp_argus_features, dp_argus_learned_camera,
+        dp_argus_vggt, dda_none, dda_argus) [jobs=1] [experiment=cpu] \
         [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
     python -m policies.study curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
     python -m argus.bench.report study      # docs/results.md + chart (+ learning curves) from the cell files
 
-A cell is (task, regime, method, seed). Each runs ``train.py experiment=<experiment>`` with the
-method's overrides in ``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
+A cell is (task, regime, method, seed). Each runs ``train.py experiment=<experiment>`` (DDA methods:
+``experiment=<experiment>_dda``, e.g. ``cpu_dda``) with the method's overrides in
+``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
 evaluates itself (``final_eval``: the training cameras and the five regions x 10 layouts, the
 reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``
 (:func:`argus.bench.report.cell_path`), the file the tables are made from; commit it.
@@ -58,6 +60,14 @@ METHODS: dict[str, tuple[str, ...]] = {
 }
 """Study methods -> train.py overrides (the method name is also the results directory and the table row)."""
 
+METHODS.update({
+    # 3D Diffuser Actor on the scene from sensor depth (classical 3DDA) or on ARGUS's aligned cloud
+    "dda_none": ("policy=dda", "preprocess=none"),
+    "dda_argus": ("policy=dda", "preprocess=argus"),
+})
+RECIPE_SUFFIX: dict[str, str] = {"dda_none": "dda", "dda_argus": "dda"}
+"""Methods trained with their own recipe: ``experiment=<experiment>_<suffix>`` (e.g. ``cpu_dda``)."""
+
 DEFAULT_METHODS = ("dp_none", "dp_argus", "dp_kyc", "dp_vista_depth")
 
 TRAIN_SCRIPT = Path(__file__).resolve().parents[1] / "train.py"
@@ -82,17 +92,22 @@ class StudyCell:
     def run_dir(self, runs_dir: str | Path) -> Path:
         return Path(runs_dir) / self.task / self.label / self.method / f"seed{self.seed}"
 
+    def experiment(self, base: str = "cpu") -> str:
+        """The recipe this cell trains with: ``base``, or ``<base>_<suffix>`` for methods with their own (DDA)."""
+        suffix = RECIPE_SUFFIX.get(self.method)
+        return base if suffix is None else f"{base}_{suffix}"
+
     def dataset_overrides(self, experiment: str = "cpu") -> list[str]:
         """A demonstration-count cell's dataset: the experiment's own root with ``_<N>demos`` appended."""
         if self.demos is None:
             return []
         return [f"dataset.generate.episodes={self.demos}",
-                f"dataset.root={experiment_dataset_root(experiment, self.task, self.regime)}_{self.demos}demos"]
+                f"dataset.root={experiment_dataset_root(self.experiment(experiment), self.task, self.regime)}_{self.demos}demos"]
 
     def command(self, experiment: str, runs_dir: str | Path, results_dir: str | Path, extra: Sequence[str] = ()) -> list[str]:
         run = self.run_dir(runs_dir)
         resume = ["resume=true"] if (run / "checkpoints" / "last.pt").exists() else []
-        return [sys.executable, str(TRAIN_SCRIPT), f"experiment={experiment}", *METHODS[self.method],
+        return [sys.executable, str(TRAIN_SCRIPT), f"experiment={self.experiment(experiment)}", *METHODS[self.method],
                 f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(experiment), f"seed={self.seed}",
                 f"method={self.method}", "final_eval.enabled=true", f"final_eval.results_file={self.results_file(results_dir)}",
                 f"hydra.run.dir={run}", "progress=false", *resume, *extra]
@@ -140,13 +155,14 @@ def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequenc
 
     seen = set()
     for c in cells:
-        if (c.task, c.regime, c.demos) in seen:
-            continue
-        seen.add((c.task, c.regime, c.demos))
         own = c.dataset_overrides(experiment)  # composes a config itself: outside the block below
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={c.task}", f"dataset.regime={c.regime}",
-                                              *own, *[o for o in extra if o.startswith(("dataset", "paths."))]])
+            cfg = compose("train", overrides=[f"experiment={c.experiment(experiment)}", f"dataset.task={c.task}",
+                                              f"dataset.regime={c.regime}", *own,
+                                              *[o for o in extra if o.startswith(("dataset", "paths."))]])
+        if str(cfg.dataset.root) in seen:  # recipes may share a dataset (cpu and cpu_dda do)
+            continue
+        seen.add(str(cfg.dataset.root))
         open_dataset_meta(cfg.dataset)
 
 

@@ -296,9 +296,15 @@ def test_learnable_camera_stays_within_its_limits():
     cam = CanonicalCamera.look_at((0.0, -1.0, 1.0), (0.0, 0.0, 0.0), fov_deg=60.0, image_size=(32, 32), learnable=True,
                                   max_rotation_deg=10.0, max_translation_m=0.05, max_focal_scale=1.2)
     T0, K0 = cam.T_world_cam.detach().clone(), cam.K.detach().clone()
+    assert cam.offset() == pytest.approx({"rotation_deg": 0.0, "translation_m": 0.0, "focal_scale_x": 1.0, "focal_scale_y": 1.0},
+                                         abs=1e-3)
     with torch.no_grad():
         cam.delta.fill_(100.0)
         cam.log_f.fill_(100.0)
+    off = cam.offset()  # the eye moves by the translation component: |(0.05, 0.05, 0.05)|
+    assert off["translation_m"] == pytest.approx(0.05 * 3**0.5, rel=1e-4)
+    assert off["rotation_deg"] == pytest.approx(10.0 * 3**0.5, rel=1e-3) and off["focal_scale_x"] == pytest.approx(1.2, rel=1e-4)
+    assert float((cam.T_world_cam[:3, 3] - T0[:3, 3]).norm()) == pytest.approx(off["translation_m"], rel=1e-4)
     dR = T0[:3, :3].T @ cam.T_world_cam[:3, :3]
     angle = torch.rad2deg(torch.arccos(((dR.trace() - 1) / 2).clamp(-1, 1)))
     assert float(angle) <= 10.0 * 3**0.5 + 1e-3  # each axis-angle component within 10 degrees

@@ -76,3 +76,16 @@ def test_demos_cells_take_the_experiments_root_and_stale_roots_are_refused(tmp_p
     dcfg.generate.episodes = 25
     with pytest.raises(ValueError, match="generated with episodes=400; the config asks for episodes=25"):
         check_generated(dcfg, root)
+
+
+def test_dda_cells_train_with_the_dda_recipe_on_the_same_data():
+    """dda_* methods run ``experiment=<experiment>_dda`` (cpu_dda), on the dataset the DP cells of that regime use."""
+    from policies.study import experiment_dataset_root
+
+    cell = StudyCell("pick_place", "diverse", "dda_argus", 0)
+    cmd = cell.command("cpu", "outputs/study", "results")
+    assert "experiment=cpu_dda" in cmd and "policy=dda" in cmd and "preprocess=argus" in cmd
+    assert StudyCell("pick_place", "diverse", "dp_argus", 0).experiment("cpu") == "cpu"
+    assert experiment_dataset_root("cpu_dda", "pick_place", "diverse") == experiment_dataset_root("cpu", "pick_place", "diverse")
+    assert StudyCell("pick_place", "diverse", "dda_none", 0, demos=25).dataset_overrides("cpu")[1] == \
+        "dataset.root=data/bench_pick_place_diverse_cpu64_25demos"
