@@ -76,15 +76,17 @@ cpu-recipe: $(STAMP)
 	$(PY) train.py experiment=cpu preprocess=argus hydra.run.dir=outputs/cpu_argus
 	$(PY) eval.py checkpoint=outputs/cpu_argus/checkpoints/last.pt env.regions=[a] env.episodes_per_region=10 env.seed=0 hydra.run.dir=outputs/cpu_argus/eval
 
-## RGB-only ARGUS: a small VGGT trained from scratch on the benchmark's diverse demonstrations of both tasks
-## (about 55 min on 2 cores: data, 8,000 steps), copied to checkpoints/vggt_bench (the committed one), and its
-## canonical views from RGB alone compared with those from sensor depth (results/vggt_bench/canonical.json).
-VGGT_DATA = regime=diverse image_size=64
+## RGB-only ARGUS: a small VGGT trained from scratch on the benchmark's diverse demonstrations of both tasks, their
+## camera pair re-drawn every 4 frames (about 10 min of data, 55-70 min for 8,000 steps on 2 cores), copied to
+## checkpoints/vggt_bench (the committed one), and its canonical views from RGB alone compared with those from
+## sensor depth (results/vggt_bench/canonical_repose.json). The first model (one pair per demonstration):
+## vggt_experiment=bench, results/vggt_bench/canonical.json.
+VGGT_DATA = regime=diverse image_size=64 repose_every=4
 vggt-bench: $(STAMP)
-	$(PY) -m argus.bench.generate task=pick_place episodes=400 root=data/bench_pick_place_diverse_cpu64 $(VGGT_DATA)
-	$(PY) -m argus.bench.generate task=stack episodes=100 root=data/bench_stack_diverse_cpu64 $(VGGT_DATA)
-	$(PY) -m argus.models.vggt.finetune vggt_experiment=bench resume=true
-	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench/export checkpoints/vggt_bench
+	$(PY) -m argus.bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_diverse_repose4_cpu64 $(VGGT_DATA)
+	$(PY) -m argus.bench.generate task=stack episodes=200 root=data/vggt_stack_diverse_repose4_cpu64 $(VGGT_DATA)
+	$(PY) -m argus.models.vggt.finetune vggt_experiment=bench_repose resume=true
+	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench_repose/export checkpoints/vggt_bench
 	$(PY) -m policies.reconstruction_eval weights=checkpoints/vggt_bench
 
 ## The viewpoint study (docs/results.md): every missing cell of the grid trained with experiment=cpu and evaluated

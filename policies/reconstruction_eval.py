@@ -1,7 +1,8 @@
 """How well an RGB-only backend (a trained VGGT) stands in for sensor depth, measured where ARGUS uses it.
 
     python -m policies.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
-        [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair] [out=results/vggt_bench/canonical.json]
+        [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair,depth_consistency] \
+        [out=results/vggt_bench/canonical_repose.json] [figure=docs/vggt_bench_repose.png]
 
 For every region (a)-(e) and task, ``layouts`` evaluation episodes (the study's seeds,
 :func:`argus.bench.evaluate.eval_seeds`: layouts and camera pairs no demonstration used) are played by
@@ -39,8 +40,8 @@ __all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "vie
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULTS: dict[str, Any] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": 10,
-                            "frames": "0,25,50", "seed": 0, "align": "known_poses,pair", "image_size": 64,
-                            "out": "results/vggt_bench/canonical.json", "figure": "docs/vggt_bench.png"}
+                            "frames": "0,25,50", "seed": 0, "align": "known_poses,pair,depth_consistency", "image_size": 64,
+                            "out": "results/vggt_bench/canonical_repose.json", "figure": "docs/vggt_bench_repose.png"}
 
 
 def canonical_metrics(ref_image: Tensor, ref_depth: Tensor, ref_alpha: Tensor, image: Tensor, depth: Tensor,

@@ -57,11 +57,12 @@ COST_PROBE_STEPS = 5
 """Steps timed before the run's cost is estimated (see :func:`warn_cost`)."""
 
 
-def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: float) -> str:
-    """Log what the rest of the run will cost; on a CPU a long run also gets the pointer to the CPU recipe."""
+def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: float, chose_cpu: bool = False) -> str:
+    """Log what the rest of the run will cost; on a CPU a long run also gets the pointer to the CPU recipe,
+    unless the config asked for the CPU itself (``device: cpu``, as the CPU recipes do)."""
     hours = remaining_steps * seconds_per_step / 3600
     msg = f"{seconds_per_step:.2f} s/step on {device.type}: the remaining {remaining_steps} steps take about {hours:.1f} h"
-    if device.type == "cpu" and hours > 2:
+    if device.type == "cpu" and hours > 2 and not chose_cpu:
         msg += (". This preset is sized for a GPU; on a CPU-only machine train the CPU recipe instead: "
                 "python train.py experiment=cpu preprocess=<none|argus|kyc|vista_depth> (about 45 min)")
         log.warning(msg)
@@ -265,7 +266,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             batch_in_epoch += 1
             samples += bs * dist.world_size
             if step == start_step + COST_PROBE_STEPS and dist.main:
-                warn_cost(device, steps - step, (time.perf_counter() - t0) / COST_PROBE_STEPS)
+                warn_cost(device, steps - step, (time.perf_counter() - t0) / COST_PROBE_STEPS, str(cfg.get("device")) == "cpu")
             rec = {"step": step, "loss": float(loss_all.detach()), "lr": scheduler.get_last_lr()[0]}
             if gnorm is not None:
                 rec["grad_norm"] = float(gnorm)

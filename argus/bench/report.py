@@ -390,7 +390,8 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
             for (t, r, m), pts in demos.items())
     recs = sorted((Path(results_dir) / "vggt_bench").glob("*.json"))
     if recs:
-        md += "\n## RGB only: the benchmark's VGGT against sensor depth\n\n" + "\n".join(reconstruction_markdown(r) for r in recs)
+        md += "\n## RGB only: the benchmark's VGGT against sensor depth\n\n" + "\n".join(
+            reconstruction_markdown(r, committed_sha256()) for r in recs)
     atomic_write_text(md, out)
     if readme is not None:
         text = Path(readme).read_text()
@@ -403,18 +404,32 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
     return out, png
 
 
-def reconstruction_markdown(path: str | Path) -> str:
-    """The RGB-only backend against sensor depth (:mod:`policies.reconstruction_eval`'s JSON) as markdown."""
+COMMITTED_VGGT = Path(__file__).resolve().parents[2] / "checkpoints" / "vggt_bench" / "model.safetensors"
+
+
+def committed_sha256(path: Path = COMMITTED_VGGT) -> str | None:
+    """sha256 of the committed benchmark VGGT (``checkpoints/vggt_bench``), None when absent."""
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
+def reconstruction_markdown(path: str | Path, committed: str | None = None) -> str:
+    """The RGB-only backend against sensor depth (:mod:`policies.reconstruction_eval`'s JSON) as markdown;
+    ``committed``: the sha256 of the committed checkpoint (the file whose model it is says so)."""
     d = json.loads(Path(path).read_text())
     t = d.get("targets", {})
     model = d.get("model", {})
+    mark = " **This is the committed `checkpoints/vggt_bench`.**" if committed and d.get("sha256") == committed else ""
+    data = model.get("data")
     lines = [f"### `{Path(path).as_posix()}`", "",
              f"`{d['weights']}` ({model.get('steps', '?')} steps, {float(model.get('train_seconds', 0)) / 60:.0f} min of training"
-             + (f" from `{model['init']}`" if model.get("init") else "") + "), "
+             + (f" from `{model['init']}`" if model.get("init") else "")
+             + (f" on {', '.join(f'`{x}`' for x in data)}" if data else "") + "), "
              f"tasks {', '.join(d['tasks'])}, {d['layouts']} evaluation layouts per region, expert frames {d['frames']} "
              f"; model sha256 {str(d.get('sha256', '?'))[:12]}. Canonical views from RGB alone vs from sensor depth, same observations; "
              f"targets: depth AbsRel <= {t.get('canonical_depth_abs_rel')}, PSNR >= {t.get('canonical_psnr_db')} dB, "
-             f"coverage >= {100 * float(t.get('coverage_ratio', 0)):.0f}%.", "",
+             f"coverage >= {100 * float(t.get('coverage_ratio', 0)):.0f}%.{mark}", "",
              "| alignment | canonical depth AbsRel | PSNR (dB) | coverage | worst region | per-view depth AbsRel "
              "| at each view's best scale | scale error | rotation error (deg) | translation direction (deg) |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]

@@ -233,6 +233,7 @@ def test_run_cost_warning_points_cpu_users_to_the_recipe():
     msg = warn_cost(torch.device("cpu"), 100_000, 19.0)
     assert "527.8 h" in msg and "experiment=cpu" in msg
     assert "experiment=cpu" not in warn_cost(torch.device("cpu"), 3_000, 0.5)
+    assert "experiment=cpu" not in warn_cost(torch.device("cpu"), 100_000, 19.0, chose_cpu=True)  # a CPU recipe already
     assert "experiment=cpu" not in warn_cost(torch.device("cuda"), 100_000, 0.2)
 
 
