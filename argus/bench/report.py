@@ -303,6 +303,17 @@ def curves_markdown(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, 
 _DEMOS = re.compile(r"^(.+)-(\d+)demos$")
 
 
+def _recipe_demos() -> int | None:
+    """Demonstrations of the study's recipe (``experiment=cpu``), for cell files written before they recorded
+    ``train_demos`` (every such cell trained on that recipe's dataset)."""
+    path = Path(__file__).resolve().parents[2] / "configs" / "experiment" / "cpu.yaml"
+    if not path.is_file():
+        return None
+    from omegaconf import OmegaConf
+
+    return int(OmegaConf.load(path).dataset.generate.episodes)
+
+
 def demos_points(cells: Sequence[Cell]) -> dict[tuple[str, str, str], list[tuple[int, float, float]]]:
     """Success vs demonstrations: ``{(task, regime, method): [(demos, mean %, s.e. %), ...]}`` from the cells
     of ``<regime>-<N>demos`` plus the regime's own cell (its demonstration count from the results file);
@@ -310,7 +321,7 @@ def demos_points(cells: Sequence[Cell]) -> dict[tuple[str, str, str], list[tuple
     groups: dict[tuple[str, str, str], dict[int, list[Cell]]] = {}
     for c in cells:
         m = _DEMOS.match(c.regime)
-        base, n = (m.group(1), int(m.group(2))) if m else (c.regime, (c.result.timing or {}).get("train_demos"))
+        base, n = (m.group(1), int(m.group(2))) if m else (c.regime, (c.result.timing or {}).get("train_demos") or _recipe_demos())
         if n is None:
             continue
         groups.setdefault((c.task, base, c.method), {}).setdefault(int(n), []).append(c)
@@ -341,6 +352,9 @@ def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float
                 ax.errorbar([p[0] for p in pts], [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=2,
                             label=METHOD_LABELS.get(m, m))
         ax.set_xscale("log")
+        ns = sorted({p[0] for (t, r, _), pts in points.items() if (t, r) == (task, regime) for p in pts})
+        ax.set_xticks(ns, [str(n) for n in ns])  # the counts themselves, not powers of ten
+        ax.minorticks_off()
         ax.set_xlabel("demonstrations")
         ax.set_ylabel("success, mean of (a)-(e) (%)")
         ax.set_ylim(0, 105)

@@ -597,6 +597,13 @@ def test_success_vs_demonstrations_from_cells(tmp_path):
     assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'results.md'}", "readme="]) == 0
     assert "| pick_place, diverse | DP + ARGUS (canonical view) | 25: 20 ± 0, 100: 60 ± 0, 400: 80 ± 0 |" in (tmp_path / "results.md").read_text()
     assert (tmp_path / "results_demos.png").exists()
+    # a cell file from before train_demos was recorded counts as the study recipe's (experiment=cpu) dataset
+    old = tmp_path / "old"
+    for regime, timing in (("diverse-100demos", {}), ("diverse", {})):
+        f = cell_path(old, "pick_place", regime, "dp_argus", 0)
+        f.parent.mkdir(parents=True)
+        f.write_text(EvalResult("pick_place", "dp_argus", 10, {g: 5 for g in "abcde"}, timing=timing).to_json())
+    assert [p[0] for p in demos_points(load_cells(old))[("pick_place", "diverse", "dp_argus")]] == [100, 400]
 
 
 def test_camera_offset_from_the_fixed_pair():
