@@ -63,11 +63,8 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
         raise ValueError(f"frames must be >= 1; got {frames}")
     ds = _frames_dataset(policy, root)
     dev = next(policy.parameters()).device
-    if starts:
-        first = np.unique(np.asarray(ds.start))
-        idx = first[np.unique(np.linspace(0, len(first) - 1, min(frames, len(first))).round().astype(int))]
-    else:
-        idx = np.unique(np.linspace(0, len(ds) - 1, min(frames, len(ds))).round().astype(int))
+    pool = np.unique(np.asarray(ds.start)) if starts else np.arange(len(ds))  # episode starts, or every frame
+    idx = pool[np.unique(np.linspace(0, len(pool) - 1, min(frames, len(pool))).round().astype(int))]
     cfg = policy.config
     start, n = cfg.n_obs_steps - 1, cfg.n_action_steps
     gen = torch.Generator().manual_seed(int(seed))

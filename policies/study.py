@@ -57,16 +57,12 @@ METHODS: dict[str, tuple[str, ...]] = {
     # RGB only: the benchmark's own VGGT (make vggt-bench) instead of sensor depth, in training and evaluation
     "dp_argus_vggt": ("policy=dp", "preprocess=argus", "reconstruction=vggt", "reconstruction.weights=checkpoints/vggt_bench",
                       "reconstruction.image_width=null"),
-}
-"""Study methods -> train.py overrides (the method name is also the results directory and the table row)."""
-
-METHODS.update({
     # 3D Diffuser Actor on the scene from sensor depth (classical 3DDA) or on ARGUS's aligned cloud
     "dda_none": ("policy=dda", "preprocess=none"),
     "dda_argus": ("policy=dda", "preprocess=argus"),
-})
-RECIPE_SUFFIX: dict[str, str] = {"dda_none": "dda", "dda_argus": "dda"}
-"""Methods trained with their own recipe: ``experiment=<experiment>_<suffix>`` (e.g. ``cpu_dda``)."""
+}
+"""Study methods -> train.py overrides (the method name is also the results directory and the table row).
+A method whose head is not DP trains with that head's recipe, ``experiment=<experiment>_<policy>`` (``cpu_dda``)."""
 
 DEFAULT_METHODS = ("dp_none", "dp_argus", "dp_kyc", "dp_vista_depth")
 
@@ -94,8 +90,8 @@ class StudyCell:
 
     def experiment(self, base: str = "cpu") -> str:
         """The recipe this cell trains with: ``base``, or ``<base>_<suffix>`` for methods with their own (DDA)."""
-        suffix = RECIPE_SUFFIX.get(self.method)
-        return base if suffix is None else f"{base}_{suffix}"
+        policy = next(o.split("=", 1)[1] for o in METHODS[self.method] if o.startswith("policy="))
+        return base if policy == "dp" else f"{base}_{policy}"
 
     def dataset_overrides(self, experiment: str = "cpu") -> list[str]:
         """A demonstration-count cell's dataset: the experiment's own root with ``_<N>demos`` appended."""

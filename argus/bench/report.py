@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -303,6 +304,7 @@ def curves_markdown(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, 
 _DEMOS = re.compile(r"^(.+)-(\d+)demos$")
 
 
+@functools.lru_cache(maxsize=1)
 def _recipe_demos() -> int | None:
     """Demonstrations of the study's recipe (``experiment=cpu``), for cell files written before they recorded
     ``train_demos`` (every such cell trained on that recipe's dataset)."""
@@ -404,8 +406,9 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
             for (t, r, m), pts in demos.items())
     recs = sorted((Path(results_dir) / "vggt_bench").glob("*.json"))
     if recs:
+        committed = committed_sha256()  # 25 MB hashed once, not per file
         md += "\n## RGB only: the benchmark's VGGT against sensor depth\n\n" + "\n".join(
-            reconstruction_markdown(r, committed_sha256()) for r in recs)
+            reconstruction_markdown(r, committed) for r in recs)
     atomic_write_text(md, out)
     if readme is not None:
         text = Path(readme).read_text()
