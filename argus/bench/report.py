@@ -35,7 +35,7 @@ from argus.bench.evaluate import EvalResult, markdown_table
 from argus.cli import parse_kv, run
 from argus.io import atomic_write_text
 
-__all__ = ["Cell", "cell_path", "curves_figure", "demos_figure", "demos_points", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "study_figure", "study_markdown", "study_report"]
+__all__ = ["Cell", "cell_path", "curves_figure", "demos_figure", "demos_points", "headline_markdown", "load_cells", "load_curves", "passes_to", "report", "speedup", "study_figure", "study_markdown", "study_report"]
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 
@@ -261,6 +261,19 @@ def passes_to(curve: Sequence[tuple[float, float, int]], threshold: float) -> fl
     return None
 
 
+def speedup(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, float, int]]], key: tuple[str, str, str],
+            threshold: float, reference: str = "dp_argus") -> tuple[float, bool] | None:
+    """How many times fewer dataset passes ``reference`` needs than ``key``'s method to reach ``threshold`` %
+    (the paper's "4-6x faster"), as ``(ratio, exact)``; ``exact`` False: ``key`` never reached it, the ratio is
+    the lower bound its last checkpoint gives. None: no reference curve in the panel, or the reference never
+    reaches the threshold."""
+    ref = curves.get((key[0], key[1], reference))
+    if ref is None or key[2] == reference or (r := passes_to(ref, threshold)) is None or r <= 0:
+        return None
+    o = passes_to(curves[key], threshold)
+    return (o / r, True) if o is not None else (curves[key][-1][0] / r, False)
+
+
 def curves_figure(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, float, int]]], out: str | Path) -> Path:
     """Success (mean over the regions) vs dataset passes, one line per method, one panel per (task, regime)."""
     import matplotlib
@@ -293,11 +306,18 @@ def curves_markdown(curves: Mapping[tuple[str, str, str], Sequence[tuple[float, 
              "(`python -m policies.study curves`); dataset passes = samples seen / frames in the dataset.", ""]
     if chart:
         lines += [f"![success vs dataset passes]({chart})", ""]
-    lines += ["| task, regime | method | points (passes: success %) | passes to 80% | passes to 90% |", "|---|---|---|---:|---:|"]
+    lines += ["| task, regime | method | points (passes: success %) | passes to 80% | passes to 90% | ARGUS faster, to 80% (paper: 4-6x) |",
+              "|---|---|---|---:|---:|---:|"]
     fmt = lambda v: "not reached" if v is None else f"{v:.1f}"  # noqa: E731
+
+    def fast(key: tuple[str, str, str]) -> str:
+        s = speedup(curves, key, 80)
+        return "–" if s is None else f"{s[0]:.1f}x" if s[1] else f"> {s[0]:.1f}x (not reached)"
+
     for (t, r, m), pts in sorted(curves.items(), key=lambda kv: (kv[0][0], kv[0][1], _method_key(kv[0][2]))):
         pp = ", ".join(f"{x:.1f}: {y:.0f}" for x, y, _ in pts)
-        lines.append(f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | {pp} | {fmt(passes_to(pts, 80))} | {fmt(passes_to(pts, 90))} |")
+        lines.append(f"| {t}, {r} | {METHOD_LABELS.get(m, m)} | {pp} | {fmt(passes_to(pts, 80))} | {fmt(passes_to(pts, 90))} "
+                     f"| {fast((t, r, m))} |")
     return "\n".join(lines) + "\n"
 
 

@@ -533,7 +533,7 @@ def test_report_tables_come_from_results_files(tmp_path):
 
 def test_study_report_averages_seeds_and_regions(tmp_path):
     from argus.bench.evaluate import EvalResult
-    from argus.bench.report import cell_path, load_cells, load_curves, main, passes_to, study_markdown
+    from argus.bench.report import cell_path, load_cells, load_curves, main, passes_to, speedup, study_markdown
 
     full = {"fixed": 10, "a": 8, "b": 6, "c": 4, "d": 2, "e": 0}
     for seed, shift in ((0, 0), (1, 2)):  # seed 1 succeeds in 2 more layouts per region (capped at 10)
@@ -570,10 +570,20 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert passes_to(curves[("pick_place", "fixed", "dp_argus")], 80) == pytest.approx(2.0 + 40 / 50 * 2.0)
     assert passes_to(curves[("pick_place", "fixed", "dp_argus")], 90) == pytest.approx(4.0)
     assert passes_to([(1.0, 10.0, 1)], 80) is None
+    for m, pts in (("dp_none", ((500, 2.0, 0), (1000, 4.0, 5), (1500, 6.0, 9))), ("dp_kyc", ((500, 2.0, 0), (1500, 6.0, 1)))):
+        for step, passes, a in pts:  # slower baselines: dp_none reaches 80% at 4 + (80-50)/(90-50) * 2 = 5.5 passes
+            f = tmp_path / "pick_place" / "fixed" / m / "curve" / f"seed0_step{step:07d}.json"
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_text(EvalResult("pick_place", m, 10, {g: a for g in "abcde"}, timing={"step": step, "passes": passes}).to_json())
+    curves = load_curves(tmp_path)
+    assert speedup(curves, ("pick_place", "fixed", "dp_none"), 80) == (pytest.approx(5.5 / 3.6), True)
+    assert speedup(curves, ("pick_place", "fixed", "dp_kyc"), 80) == (pytest.approx(6.0 / 3.6), False)  # a lower bound
+    assert speedup(curves, ("pick_place", "fixed", "dp_argus"), 80) is None
     assert len(load_cells(tmp_path)) == 3  # curve points are not cells
     assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'docs' / 'results.md'}", "readme="]) == 0
     md = (tmp_path / "docs" / "results.md").read_text()
-    assert "![success vs dataset passes](results_curves.png)" in md and "| 3.6 | 4.0 |" in md
+    assert "![success vs dataset passes](results_curves.png)" in md and "| 3.6 | 4.0 | – |" in md
+    assert "| 5.5 | 6.0 | 1.5x |" in md and "| not reached | not reached | > 1.7x (not reached) |" in md
     assert (tmp_path / "docs" / "results_curves.png").stat().st_size > 1000
     assert main(["study", f"results_dir={tmp_path / 'nothing'}"]) == 2
     with pytest.raises(ValueError, match="method must be a plain name"):
