@@ -62,12 +62,12 @@ bench-canonical: $(STAMP)
 
 ## 100 diverse-regime demonstrations per task (about 3 minutes each on 2 cores).
 data-bench: $(STAMP)
-	$(PY) -m argus.bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
-	$(PY) -m argus.bench.generate task=stack regime=diverse episodes=100 root=data/bench_stack_diverse
+	$(PY) -m argus_bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
+	$(PY) -m argus_bench.generate task=stack regime=diverse episodes=100 root=data/bench_stack_diverse
 
 ## The training quick-start: a small dataset, a short DP + ARGUS run, its closed-loop evaluation.
 quickstart: $(STAMP)
-	$(PY) -m argus.bench.generate task=pick_place regime=fixed episodes=10 root=data/bench_pick_place_fixed image_size=64
+	$(PY) -m argus_bench.generate task=pick_place regime=fixed episodes=10 root=data/bench_pick_place_fixed image_size=64
 	$(PY) train.py experiment=smoke dataset=bench dataset.regime=fixed preprocess=argus steps=200 hydra.run.dir=outputs/quickstart
 	$(PY) eval.py checkpoint=outputs/quickstart/checkpoints/last.pt env.episodes_per_region=2
 
@@ -83,21 +83,21 @@ cpu-recipe: $(STAMP)
 ## vggt_experiment=bench, results/vggt_bench/canonical.json.
 VGGT_DATA = regime=diverse image_size=64 repose_every=4
 vggt-bench: $(STAMP)
-	$(PY) -m argus.bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_diverse_repose4_cpu64 $(VGGT_DATA)
-	$(PY) -m argus.bench.generate task=stack episodes=200 root=data/vggt_stack_diverse_repose4_cpu64 $(VGGT_DATA)
-	$(PY) -m argus.models.vggt.finetune vggt_experiment=bench_repose resume=true
+	$(PY) -m argus_bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_diverse_repose4_cpu64 $(VGGT_DATA)
+	$(PY) -m argus_bench.generate task=stack episodes=200 root=data/vggt_stack_diverse_repose4_cpu64 $(VGGT_DATA)
+	$(PY) -m training.vggt.train vggt_experiment=bench_repose resume=true
 	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench_repose/export checkpoints/vggt_bench
-	$(PY) -m policies.reconstruction_eval weights=checkpoints/vggt_bench
+	$(PY) -m study.reconstruction_eval weights=checkpoints/vggt_bench
 
 ## The viewpoint study (docs/results.md): every missing cell of the grid trained with experiment=cpu and evaluated
 ## in the five regions (results/<task>/<regime>/<method>/seed<S>.json, commit them), then the tables and chart.
 STUDY ?= jobs=2
 study: $(STAMP)
-	$(PY) -m policies.study $(STUDY)
-	$(PY) -m argus.bench.report study
+	$(PY) -m study.grid $(STUDY)
+	$(PY) -m study.report study
 
 report: $(STAMP)
-	$(PY) -m argus.bench.report study
+	$(PY) -m study.report study
 
 clean:
 	rm -rf outputs multirun .pytest_cache

@@ -24,10 +24,10 @@ def main(argv: list[str]) -> None:
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
 
-    from argus.bench.cameras import REGIONS
-    from argus.bench.env import TabletopEnv
-    from argus.bench.evaluate import eval_seeds, to_policy_observation
-    from argus.bench.tasks import OBJ_X, OBJ_Y
+    from argus_bench.tabletop.cameras import REGIONS
+    from argus_bench.tabletop.env import TabletopEnv
+    from argus_bench.evaluate import eval_seeds, to_policy_observation
+    from argus_bench.tabletop.tasks import OBJ_X, OBJ_Y
     from argus.camera import _box, _box_corners
     from argus.geometry import invert_rigid, project_points, transform_points
     from policies.common import obs_to_batch

@@ -38,8 +38,8 @@ def recipe_policy(preprocess: str, size: int) -> torch.nn.Module:
 
 
 def per_step(policy, envs: int, steps: int, size: int, episodes: int | None = None) -> tuple[float, int]:
-    from argus.bench.env import TabletopEnv
-    from argus.bench.evaluate import ExpertPolicy, evaluate_policy
+    from argus_bench.tabletop.env import TabletopEnv
+    from argus_bench.evaluate import ExpertPolicy, evaluate_policy
 
     n = episodes or envs
     per_region = max(1, n // 5)

@@ -22,8 +22,8 @@ from torch import Tensor
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from argus.bench import tasks  # noqa: E402
-from argus.bench.cameras import FIXED_POSES, REGIONS, CameraPose  # noqa: E402
+from argus_bench.tabletop import tasks  # noqa: E402
+from argus_bench.tabletop.cameras import FIXED_POSES, REGIONS, CameraPose  # noqa: E402
 from argus.cli import parse_kv  # noqa: E402
 from argus.geometry import invert_rigid, project_points, transform_points, umeyama  # noqa: E402
 

@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from argus.bench.dataset import GenerateConfig, generate, record_demo  # noqa: E402
-from argus.bench.env import TabletopEnv  # noqa: E402
+from argus_bench.tabletop.dataset import GenerateConfig, generate, record_demo  # noqa: E402
+from argus_bench.tabletop.env import TabletopEnv  # noqa: E402
 
 
 def _timed(fn, n: int) -> tuple[float, float]:

@@ -1,5 +1,5 @@
-# python -m argus.models.vggt.finetune data.roots=[<dataset>,...] model.config=<config.json> [key=value ...]
-# Train or fine-tune VGGT (argus/models/vggt/finetune.py) on LeRobot datasets with RGB, depth maps and
+# python -m training.vggt.train data.roots=[<dataset>,...] model.config=<config.json> [key=value ...]
+# Train or fine-tune VGGT (training/vggt/train.py) on LeRobot datasets with RGB, depth maps and
 # calibration; the defaults are the official recipe where it has one (facebookresearch/vggt, training/config).
 defaults:
   - _self_
@@ -23,7 +23,7 @@ model:
   freeze: []                    # fnmatch over module names; the official fine-tuning freezes ['*aggregator*']
 
 data:
-  roots: []                     # dataset directories (argus.bench.generate writes suitable ones)
+  roots: []                     # dataset directories (argus_bench.generate writes suitable ones)
   image_size: [56, 56]          # training input (multiples of 14); stored with the export for inference
   min_views: 2                  # views per sample, drawn per batch (the official range is 2-24)
   max_views: 4

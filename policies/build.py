@@ -35,7 +35,7 @@ def open_dataset_meta(dcfg: DictConfig):
     if not (root / "meta" / "info.json").exists():
         gen = dcfg.get("generate")
         if gen is not None and gen.get("kind") == "bench":
-            from argus.bench.dataset import GenerateConfig, generate
+            from argus_bench.tabletop.dataset import GenerateConfig, generate
 
             log.info("generating %d %s/%s demonstrations at %d px in %s", int(gen.episodes), dcfg.task, dcfg.regime,
                      int(gen.image_size), root)
@@ -49,7 +49,7 @@ def open_dataset_meta(dcfg: DictConfig):
                                    cameras=tuple(dcfg.cameras), regime=str(dcfg.get("regime", "fixed")), seed=int(gen.seed),
                                    repo_id=str(dcfg.repo_id))
         else:
-            hint = dcfg.get("hint") or "python -m argus.bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir>"
+            hint = dcfg.get("hint") or "python -m argus_bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir>"
             raise ValueError(f"dataset.root must be a LeRobot dataset; got {str(root)!r} (no meta/info.json). Write one with: {hint}")
     else:
         check_generated(dcfg, root)

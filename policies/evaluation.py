@@ -1,6 +1,6 @@
 """Closed-loop evaluation of trained heads on the benchmark (``eval.py`` and periodic eval in training).
 
-Runs :func:`argus.bench.evaluate.evaluate_policy` (five camera regions x K object configurations)
+Runs :func:`argus_bench.evaluate.evaluate_policy` (five camera regions x K object configurations)
 on a policy rebuilt from a checkpoint, with its EMA weights, and writes the paper-style table
 (successes out of K per region, mean +- standard error) as ``results.json`` / ``results.md`` plus
 videos (input views, and the canonical view for ``preprocess=argus``).
@@ -25,6 +25,17 @@ from policies.checkpoint import (
 from policies.distributed import available_cores, resolve_device
 
 log = logging.getLogger("argus.eval")
+
+
+
+def cell_path(results_dir: str | Path, task: str, regime: str, method: str, seed: int) -> Path:
+    """Where the study keeps one cell's evaluation: ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``."""
+    for name, v in (("task", task), ("regime", regime), ("method", method)):
+        if not v or "/" in str(v) or str(v).startswith("."):
+            raise ValueError(f"{name} must be a plain name (no '/'); got {v!r}")
+    if int(seed) < 0:
+        raise ValueError(f"seed must be >= 0; got {seed}")
+    return Path(results_dir) / str(task) / str(regime) / str(method) / f"seed{int(seed)}.json"
 
 
 def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_ema: bool = True) -> tuple[nn.Module, dict]:
@@ -61,12 +72,12 @@ def canonical_view_fn(policy: nn.Module):
 
 def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int, out_dir: str | Path | None,
                   method: str, device: torch.device, progress: bool = True, meta: Mapping[str, Any] | None = None):
-    """One :func:`argus.bench.evaluate.evaluate_policy` run from an ``env`` config node.
+    """One :func:`argus_bench.evaluate.evaluate_policy` run from an ``env`` config node.
 
     ``image_size``: the training images' size (the checkpoint's); ``env.image_size`` overrides it.
     """
     try:
-        from argus.bench.evaluate import evaluate_policy
+        from argus_bench.evaluate import evaluate_policy
     except ImportError as e:  # pragma: no cover - the benchmark ships with the package
         raise ValueError(f"closed-loop evaluation needs the MuJoCo benchmark (argus.bench): {e}") from None
     return evaluate_policy(
@@ -80,14 +91,14 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
 
 def evaluate_expert(cfg: Mapping[str, Any]):
     """``eval.py expert=true``: the scripted expert through the same batched loop and table."""
-    from argus.bench.env import TabletopEnv
-    from argus.bench.evaluate import MAX_ENVS, ExpertPolicy
+    from argus_bench.tabletop.env import TabletopEnv
+    from argus_bench.evaluate import MAX_ENVS, ExpertPolicy
 
     env_cfg = cfg["env"]
     n = int(env_cfg.get("num_envs") or min(MAX_ENVS, len(env_cfg["regions"]) * int(env_cfg["episodes_per_region"])))
     envs = [TabletopEnv(str(env_cfg["task"]), image_size=int(env_cfg.get("image_size") or 128)) for _ in range(n)]
     try:
-        from argus.bench.evaluate import evaluate_policy
+        from argus_bench.evaluate import evaluate_policy
 
         return evaluate_policy(
             ExpertPolicy(envs), str(env_cfg["task"]), regions=list(env_cfg["regions"]),
@@ -196,7 +207,6 @@ def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
     """
     from omegaconf import OmegaConf
 
-    from argus.bench.report import cell_path
 
     c = OmegaConf.to_container(cfg, resolve=True)
     fe, method = c["final_eval"], c.get("method") or c.get("task_name") or "policy"

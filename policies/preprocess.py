@@ -78,7 +78,7 @@ class Preprocess(nn.Module):
             raise ValueError(
                 f"preprocess={self.name} needs {' and '.join(what)} for cameras {self.cameras}; "
                 f"{dataset} lacks {missing}. It has {have}. "
-                + ("Use a dataset written by argus.bench.generate (it stores calibration and depth) or preprocess=none."
+                + ("Use a dataset written by argus_bench.generate (it stores calibration and depth) or preprocess=none."
                    if self.requires_calibration or self.requires_depth else "Check dataset.cameras.")
             )
 

@@ -5,7 +5,7 @@ green end-effector marker. Each episode moves the end effector from a random sta
 target; the action is the next end-effector target (xyz in the world frame) plus a gripper value
 that closes near the target. Two (or more) pinhole cameras look at the table; images, z-depth and
 per-frame calibration are written with the MuJoCo benchmark's schema
-(:func:`argus.bench.dataset.camera_features`: ``observation.images.<cam>``, depth maps
+(:func:`argus_bench.tabletop.dataset.camera_features`: ``observation.images.<cam>``, depth maps
 ``observation.depth.<cam>`` in metres, ``camera.<cam>.T_world_cam`` (16,), ``camera.<cam>.K`` (9,)),
 so every preprocessing path runs on the format real runs use, without the simulator.
 """
@@ -80,7 +80,7 @@ def make_synthetic_dataset(
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from argus.bench.dataset import camera_features, load_dataset
+    from argus_bench.tabletop.dataset import camera_features, load_dataset
 
     if regime not in ("fixed", "diverse"):
         raise ValueError(f"regime must be 'fixed' or 'diverse'; got {regime!r}")

@@ -53,7 +53,7 @@ def compose_train(overrides: list[str]):
 @pytest.fixture(scope="session")
 def bench_video_root(tmp_path_factory) -> Path:
     """``bench_dataset_root``'s twin (same seed and demonstrations) in LeRobot's video format."""
-    from argus.bench.dataset import GenerateConfig, generate
+    from argus_bench.tabletop.dataset import GenerateConfig, generate
 
     root = tmp_path_factory.mktemp("argus_bench_video") / "bench_pick_place_fixed"
     generate(GenerateConfig(task="pick_place", regime="fixed", episodes=2, root=str(root), image_size=32, progress=False,
@@ -63,8 +63,8 @@ def bench_video_root(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def bench_dataset_root(tmp_path_factory) -> Path:
-    """A 2-demonstration ``pick_place`` benchmark dataset at 32x32 (argus.bench.generate)."""
-    from argus.bench.dataset import GenerateConfig, generate
+    """A 2-demonstration ``pick_place`` benchmark dataset at 32x32 (argus_bench.generate)."""
+    from argus_bench.tabletop.dataset import GenerateConfig, generate
 
     root = tmp_path_factory.mktemp("argus_bench") / "bench_pick_place_fixed"
     generate(GenerateConfig(task="pick_place", regime="fixed", episodes=2, root=str(root), image_size=32, progress=False,

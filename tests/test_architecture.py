@@ -1,4 +1,5 @@
-"""The import graph points one way: policies -> argus.bench -> argus (core), with no cycles, function bodies included."""
+"""The import graph points one way, study / training -> policies -> argus_bench -> argus (the method), with no
+cycles, function bodies included; ``import argus`` needs no simulator and no policy library."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def _import_graph() -> dict[str, set[str]]:
     files = {}
-    for pkg in ("argus", "policies"):
+    for pkg in PACKAGES:
         for p in (REPO / pkg).rglob("*.py"):
             name = ".".join(p.relative_to(REPO).with_suffix("").parts)
             files[name.removesuffix(".__init__")] = p
@@ -27,13 +28,28 @@ def _import_graph() -> dict[str, set[str]]:
     return graph
 
 
+PACKAGES = ("argus", "argus_bench", "policies", "study", "training")
+LAYERS = {"argus": 0, "argus_bench": 1, "policies": 2, "training": 3, "study": 3}
+"""Each package may import those of a lower layer (and its own), never one above; the two tools at the top
+(the study and the VGGT trainer) do not import each other."""
+
+
 def _layer(mod: str) -> int:
-    return 2 if mod.startswith("policies") else 1 if mod.startswith("argus.bench") else 0
+    return LAYERS[mod.split(".", 1)[0]]
+
+
+def test_the_layers_exist_and_the_method_has_no_application_code():
+    for pkg in PACKAGES:
+        assert (REPO / pkg / "__init__.py").is_file(), pkg
+    assert not (REPO / "argus" / "bench").exists(), "the benchmarks live in argus_bench/"
+    assert not list((REPO / "results").rglob("*.py")) and not list((REPO / "results").rglob("*.sh")), "results/ holds data only"
 
 
 def test_imports_point_one_way():
     g = _import_graph()
-    upward = sorted((m, d) for m, ds in g.items() for d in ds if _layer(d) > _layer(m))
+    top = lambda m: m.split(".", 1)[0]  # noqa: E731
+    upward = sorted((m, d) for m, ds in g.items() for d in ds
+                    if _layer(d) > _layer(m) or (_layer(d) == _layer(m) and top(d) != top(m)))
     assert upward == [], f"modules importing a layer above their own: {upward}"
 
 
@@ -70,7 +86,7 @@ def test_the_core_layer_needs_only_its_core_dependencies():
     code = """
 import sys
 for m in ("lerobot", "mujoco", "gymnasium", "hydra", "omegaconf", "diffusers", "wandb", "PIL", "imageio", "tqdm",
-          "torchvision", "policies", "argus.bench"):
+          "torchvision", "matplotlib", "policies", "argus_bench", "study", "training"):
     sys.modules[m] = None  # any import of these now fails
 import torch, argus
 from argus.models.vggt import VGGT, VGGTConfig

@@ -79,7 +79,7 @@ class VGGTReconstruction(Reconstruction):
 
     Args:
         weights: a local ``.pt`` / ``.safetensors`` checkpoint, a directory written by
-            ``python -m argus.models.vggt.finetune`` (``config.json`` + ``model.safetensors``), or a hub id
+            ``python -m training.vggt.train`` (``config.json`` + ``model.safetensors``), or a hub id
             (default ``facebook/VGGT-1B``);
             None builds the model with random weights (for tests and timing only; logged).
         config: the architecture (:class:`~argus.models.vggt.VGGTConfig`, dict, or ``config.json`` path);
@@ -89,7 +89,7 @@ class VGGTReconstruction(Reconstruction):
             Only the camera head and the head needed here are kept and run.
         mode: preprocessing, ``"crop"`` (official default) or ``"pad"``.
         image_width: target width (crop) / side (pad), a multiple of 14; below 518 trades accuracy for speed.
-            Default 518, or the width a directory from ``argus.models.vggt.finetune`` was trained at.
+            Default 518, or the width a directory from ``training.vggt.train`` was trained at.
         conf_threshold: if set, ``valid`` also requires confidence >= this (VGGT confidences are >= 1).
         autocast: aggregator autocast: ``"auto"`` (bf16 on CUDA, fp16 below compute capability 8, off on CPU),
             a dtype, or False.
@@ -116,12 +116,12 @@ class VGGTReconstruction(Reconstruction):
     ) -> None:
         super().__init__()
         if weights is not None and Path(os.fspath(weights)).expanduser().is_dir():
-            # a directory written by argus.models.vggt.finetune: config.json + model.safetensors + its input size
+            # a directory written by training.vggt.train: config.json + model.safetensors + its input size
             d = Path(os.fspath(weights)).expanduser()
             for f in ("config.json", "model.safetensors"):
                 if not (d / f).is_file():
                     raise FileNotFoundError(f"VGGT weights directory {d} lacks {f} (expected the output of "
-                                            "python -m argus.models.vggt.finetune: config.json, model.safetensors)")
+                                            "python -m training.vggt.train: config.json, model.safetensors)")
             config = d / "config.json" if config is None else config
             meta = d / EXPORT_META
             if image_width is None and meta.is_file():

@@ -1,18 +1,18 @@
 defaults:
   - override /canonical@_global_.canonical: fit   # the canonical camera frames this dataset's box
 
-# A MuJoCo benchmark dataset (argus.bench.generate). Generate it first:
-#   python -m argus.bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
+# A MuJoCo benchmark dataset (argus_bench.generate). Generate it first:
+#   python -m argus_bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
 task: pick_place                # pick_place | stack
 regime: diverse                 # fixed | diverse
 repo_id: argus/bench_${dataset.task}_${dataset.regime}
 root: ${paths.data_dir}/bench_${dataset.task}_${dataset.regime}
 cameras: [cam0, cam1]
 in_memory: auto
-hint: python -m argus.bench.generate task=${dataset.task} regime=${dataset.regime} episodes=100 root=${dataset.root}
+hint: python -m argus_bench.generate task=${dataset.task} regime=${dataset.regime} episodes=100 root=${dataset.root}
 generate: null
 canonical:
-  # canonical=fit (default here): the camera frames `box`, the tasks' placement area (argus.bench.tasks
+  # canonical=fit (default here): the camera frames `box`, the tasks' placement area (argus_bench.tabletop.tasks
   # OBJ_X x OBJ_Y) and working height, seen from `direction` (azimuth, elevation) degrees: above the
   # middle region (c) (azimuth 90: image axes along the table's), where every region's cameras see the
   # same surfaces; 55 degrees, not top-down, so the cube stays visible beside the gripper as it descends

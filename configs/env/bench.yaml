@@ -1,4 +1,4 @@
-# Closed-loop evaluation in the MuJoCo benchmark (argus.bench.evaluate): five regions x K object layouts.
+# Closed-loop evaluation in the MuJoCo benchmark (argus_bench.evaluate): five regions x K object layouts.
 task: ${oc.select:dataset.task,pick_place}
 regions: [a, b, c, d, e]
 episodes_per_region: 10

@@ -1,7 +1,7 @@
 # @package _global_
 # Paper comparison: data efficiency (demonstrations) for ARGUS vs the baselines.
 #   python train.py -m experiment=efficiency dataset.root=data/bench_pick_place_diverse_{25,50,100} preprocess=argus,none,kyc
-# (or generate the subsets with argus.bench.generate episodes=25/50/100 and sweep dataset.root)
+# (or generate the subsets with argus_bench.generate episodes=25/50/100 and sweep dataset.root)
 defaults:
   - override /dataset: bench
   - override /policy: dp

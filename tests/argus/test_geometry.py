@@ -204,7 +204,7 @@ def test_benchmark_canonical_camera_frames_the_placement_area():
     from conftest import compose_train
     from hydra.utils import instantiate
 
-    from argus.bench.tasks import OBJ_X, OBJ_Y
+    from argus_bench.tabletop.tasks import OBJ_X, OBJ_Y
 
     cfg = compose_train(["dataset=bench", "preprocess=argus", "output_dir=/tmp/unused"])
     cam = instantiate(cfg.canonical)

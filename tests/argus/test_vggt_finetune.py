@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from argus.geometry import look_at
-from argus.models.vggt.data import MultiViewFrames, resample_views
-from argus.models.vggt.losses import (
+from training.vggt.data import MultiViewFrames, resample_views
+from training.vggt.losses import (
     VGGTLoss, camera_loss, gradient_loss_multi_scale, normalize_ground_truth, regression_loss,
 )
 from argus.models.vggt.pose_encoding import extri_intri_to_pose_encoding
@@ -119,7 +119,7 @@ def _cfg(root: Path, out: Path, **kw) -> dict:
 
 
 def test_finetune_loss_falls_resumes_exactly_and_exports(synthetic_data_dir, tmp_path):
-    from argus.models.vggt.finetune import finetune
+    from training.vggt.train import finetune
     from argus.reconstruction import VGGTReconstruction
 
     root = synthetic_data_dir / "synthetic_fixed"
@@ -144,7 +144,7 @@ def test_finetune_loss_falls_resumes_exactly_and_exports(synthetic_data_dir, tmp
 
 
 def test_finetune_bad_input(synthetic_data_dir, tmp_path):
-    from argus.models.vggt.finetune import finetune, freeze_modules, build_model
+    from training.vggt.train import finetune, freeze_modules, build_model
     from policies.synthetic import make_synthetic_dataset
 
     root = synthetic_data_dir / "synthetic_fixed"

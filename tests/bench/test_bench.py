@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-import argus.bench  # noqa: F401  (registers the gym ids, picks MUJOCO_GL)
-from argus.bench.cameras import (
+import argus_bench  # noqa: F401  (registers the gym ids)
+from argus_bench.tabletop.cameras import (
     BAND,
     FIXED_POSES,
     REGIONS,
@@ -21,8 +21,8 @@ from argus.bench.cameras import (
     regions_azimuth_span,
     spherical_coords,
 )
-from argus.bench.env import ENV_IDS, TabletopEnv
-from argus.bench.tasks import TASKS
+from argus_bench.tabletop.env import TabletopEnv
+from argus_bench.tabletop.tasks import TASKS
 from argus.geometry import transform_points, unproject_depth
 
 import mujoco  # noqa: E402
@@ -202,8 +202,10 @@ def test_env_is_deterministic_given_the_seed():
 
 
 def test_gym_registration_and_spaces():
-    for task, env_id in ENV_IDS.items():
-        env = gym.make(env_id, image_size=24, cameras="a")
+    from argus_bench import BENCHMARK_TASKS, env_id
+
+    for task in BENCHMARK_TASKS["tabletop"]:
+        env = gym.make(env_id(task), image_size=24, cameras="a")
         obs, info = env.reset(seed=0)
         assert env.observation_space.contains(obs), task
         assert "is_success" in info
@@ -234,8 +236,8 @@ def test_bad_inputs_raise_value_errors():
 def test_generate_dataset_round_trip(tmp_path):
     from lerobot.datasets import LeRobotDataset
 
-    from argus.bench.dataset import generate, record_demo
-    from argus.bench.generate import parse_args
+    from argus_bench.tabletop.dataset import generate, record_demo
+    from argus_bench.generate import parse_args
 
     root = tmp_path / "ds"
     cfg = parse_args(
@@ -308,7 +310,7 @@ def test_generate_dataset_round_trip(tmp_path):
 def test_repose_every_draws_a_new_pair_every_k_frames():
     """3D-model training data: the calibration changes every k frames, the images follow it, and the
     demonstration (states, actions) is the one recorded without reposing."""
-    from argus.bench.dataset import GenerateConfig, record_demo
+    from argus_bench.tabletop.dataset import GenerateConfig, record_demo
 
     env = TabletopEnv("pick_place", image_size=32)
     plain, ok0 = record_demo(env, 3, "diverse")
@@ -338,8 +340,8 @@ def test_repose_every_draws_a_new_pair_every_k_frames():
 def test_interrupted_generation_leaves_no_corrupt_dataset(tmp_path):
     from lerobot.datasets import LeRobotDataset
 
-    from argus.bench.dataset import generate
-    from argus.bench.generate import parse_args
+    from argus_bench.tabletop.dataset import generate
+    from argus_bench.generate import parse_args
 
     root = tmp_path / "ds"
     args = ["task=stack", "regime=fixed", "episodes=2", f"root={root}", "image_size=24", "workers=0", "progress=false"]
@@ -367,7 +369,7 @@ def test_interrupted_generation_leaves_no_corrupt_dataset(tmp_path):
 
 
 def test_cli_help_lists_tasks(capsys):
-    from argus.bench.generate import main, parse_args
+    from argus_bench.generate import main, parse_args
 
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
@@ -388,7 +390,7 @@ def test_cli_help_lists_tasks(capsys):
 
 
 def test_evaluation_helper(tmp_path):
-    from argus.bench.evaluate import EvalResult, ExpertPolicy, evaluate_policy, markdown_table
+    from argus_bench.evaluate import EvalResult, ExpertPolicy, evaluate_policy, markdown_table
 
     env = TabletopEnv("pick_place", image_size=32)
     seen = {}
@@ -467,7 +469,7 @@ def test_sigkill_mid_generation_then_restart(tmp_path):
     args = [
         sys.executable,
         "-m",
-        "argus.bench.generate",
+        "argus_bench.generate",
         "task=pick_place",
         "regime=fixed",
         f"root={root}",
@@ -493,7 +495,7 @@ def test_sigkill_mid_generation_then_restart(tmp_path):
 def test_100_demos_under_3_minutes(tmp_path):
     import time
 
-    from argus.bench.dataset import GenerateConfig, generate
+    from argus_bench.tabletop.dataset import GenerateConfig, generate
 
     t = time.perf_counter()
     s = generate(
@@ -518,8 +520,8 @@ def test_expert_through_the_batched_evaluation_loop(tmp_path):
 
 
 def test_report_tables_come_from_results_files(tmp_path):
-    from argus.bench.evaluate import EvalResult
-    from argus.bench.report import main, report
+    from argus_bench.evaluate import EvalResult
+    from study.report import main, report
 
     r = EvalResult("pick_place", "dp_argus", 10, {"a": 9, "c": 7}, timing={"step": 3500, "train_seconds": 1800.0})
     p = tmp_path / "r.json"
@@ -532,8 +534,8 @@ def test_report_tables_come_from_results_files(tmp_path):
 
 
 def test_study_report_averages_seeds_and_regions(tmp_path):
-    from argus.bench.evaluate import EvalResult
-    from argus.bench.report import cell_path, load_cells, load_curves, main, passes_to, speedup, study_markdown
+    from argus_bench.evaluate import EvalResult
+    from study.report import cell_path, load_cells, load_curves, main, passes_to, speedup, study_markdown
 
     full = {"fixed": 10, "a": 8, "b": 6, "c": 4, "d": 2, "e": 0}
     for seed, shift in ((0, 0), (1, 2)):  # seed 1 succeeds in 2 more layouts per region (capped at 10)
@@ -553,7 +555,7 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert "| DP (raw cameras) | 0 | – | 5/10 | 0/10 | 0/10 | 0/10 | 0/10 | 10 ± 10 | – |" in md
     assert md.index("DP + ARGUS") < md.index("DP (raw cameras)") and "commit abc123" in md
     readme = tmp_path / "README.md"
-    readme.write_text("# x\n<!-- study:start (python -m argus.bench.report study) -->\nold\n<!-- study:end -->\ntail\n")
+    readme.write_text("# x\n<!-- study:start (python -m study.report study) -->\nold\n<!-- study:end -->\ntail\n")
     assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'docs' / 'results.md'}", f"readme={readme}"]) == 0
     text = readme.read_text()
     assert "old" not in text and text.endswith("<!-- study:end -->\ntail\n")
@@ -591,8 +593,8 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
 
 
 def test_success_vs_demonstrations_from_cells(tmp_path):
-    from argus.bench.evaluate import EvalResult
-    from argus.bench.report import cell_path, demos_points, headline_markdown, load_cells, main
+    from argus_bench.evaluate import EvalResult
+    from study.report import cell_path, demos_points, headline_markdown, load_cells, main
 
     for regime, per_region, demos in (("diverse-25demos", 2, None), ("diverse-100demos", 6, None), ("diverse", 8, 400)):
         r = EvalResult("pick_place", "dp_argus", 10, {g: per_region for g in "abcde"},
@@ -617,8 +619,8 @@ def test_success_vs_demonstrations_from_cells(tmp_path):
 
 
 def test_camera_offset_from_the_fixed_pair():
-    from argus.bench.cameras import FIXED_POSES, CameraPose
-    from argus.bench.report import camera_offset_deg
+    from argus_bench.tabletop.cameras import FIXED_POSES, CameraPose
+    from study.report import camera_offset_deg
 
     same = [{"eye": p.eye, "target": p.target} for p in FIXED_POSES]
     assert camera_offset_deg(same) == pytest.approx(0.0, abs=1e-6)
@@ -630,8 +632,8 @@ def test_camera_offset_from_the_fixed_pair():
 
 def test_evaluation_seed_families_are_disjoint():
     """env.seed picks a family of layouts: validation (1) and report (0) never share a layout, nor with training."""
-    from argus.bench.dataset import episode_seed
-    from argus.bench.evaluate import EVAL_CAMERAS, eval_seeds
+    from argus_bench.tabletop.dataset import episode_seed
+    from argus_bench.evaluate import EVAL_CAMERAS, eval_seeds
 
     fam = {s: {eval_seeds(s, r, k)[0] for r in EVAL_CAMERAS for k in range(50)} for s in (0, 1)}
     cams = {s: {eval_seeds(s, r, k)[1] for r in EVAL_CAMERAS for k in range(50)} for s in (0, 1)}

@@ -8,7 +8,7 @@ import pytest
 import torch
 from conftest import compose_train
 
-from argus.bench.dataset import load_dataset
+from argus_bench.tabletop.dataset import load_dataset
 from policies.cache import CANONICAL, build_shard, cache_key, cache_paths, ensure_cache, merge_shards
 from policies.build import build
 from policies.training import train

@@ -7,7 +7,7 @@ import pytest
 import torch
 from conftest import compose_train
 
-from argus.bench.dataset import load_dataset
+from argus_bench.tabletop.dataset import load_dataset
 from policies.build import build
 from policies.data import InMemoryFrames, episode_bounds
 
@@ -51,7 +51,7 @@ def test_in_memory_frames_match_lerobot_and_render_the_same_views(synthetic_data
 def test_video_datasets_read_like_image_datasets(bench_dataset_root, bench_video_root, tmp_path):
     """The video twin of a dataset: the same frames after decoding (RGB within codec error, depth within
     the 12-bit log quantiser), in memory, in training with precomputed views, and in the cache."""
-    from argus.bench.dataset import load_dataset
+    from argus_bench.tabletop.dataset import load_dataset
     from policies.cache import ensure_cache
 
     png, vid = load_dataset(bench_dataset_root), load_dataset(bench_video_root)

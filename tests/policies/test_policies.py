@@ -156,7 +156,7 @@ def test_none_preprocess_trains_without_calibration(synthetic_data_dir, tmp_path
 
 
 def test_missing_dataset_and_camera_messages(synthetic_data_dir, tmp_path):
-    with pytest.raises(ValueError, match=r"dataset.root must be a LeRobot dataset.*argus.bench.generate"):
+    with pytest.raises(ValueError, match=r"dataset.root must be a LeRobot dataset.*argus_bench.generate"):
         build(smoke(synthetic_data_dir, tmp_path, "dataset=bench"))
     with pytest.raises(ValueError, match=r"lacks \['observation.images.cam7'\].*Check dataset.cameras"):
         build(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "dataset.cameras=[cam0,cam7]"))
@@ -202,7 +202,7 @@ def test_dda_select_action_shapes_and_bad_preprocess(synthetic_data_dir, tmp_pat
     batch = {k: v[None] for k, v in item.items() if isinstance(v, torch.Tensor)}
     chunk = policy.predict_action_chunk(batch)
     assert chunk.shape == (1, 8, 4) and set(chunk[..., 3].unique().tolist()) <= {0.0, 1.0}
-    noise = torch.randn(1, *policy.noise_shape)  # what policies.offline passes (DDPM steps draw their own noise too)
+    noise = torch.randn(1, *policy.noise_shape)  # what study.offline passes (DDPM steps draw their own noise too)
     chunks = [torch.manual_seed(1) and policy.predict_action_chunk(batch, noise=noise) for _ in range(2)]
     assert chunks[0].shape == (1, 8, 4)
     torch.testing.assert_close(chunks[0], chunks[1], rtol=0, atol=0)

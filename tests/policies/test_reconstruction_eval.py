@@ -1,4 +1,4 @@
-"""The RGB-only backend evaluation (policies.reconstruction_eval) against cases with known answers."""
+"""The RGB-only backend evaluation (study.reconstruction_eval) against cases with known answers."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from policies.reconstruction_eval import canonical_metrics, collect_observations, main, view_metrics
+from study.reconstruction_eval import canonical_metrics, collect_observations, main, view_metrics
 from argus.reconstruction import DepthReconstruction
 
 
@@ -65,7 +65,7 @@ def test_cli_refuses_a_missing_model(tmp_path, capsys):
 
 
 def test_scale_error_by_rotation_bins_a_hand_made_result():
-    from argus.bench.report import scale_by_rotation_markdown
+    from study.report import scale_by_rotation_markdown
 
     # two cells, three samples of two views each: rotation errors 1, 4 and 30 degrees
     result = {"per_task_region": {

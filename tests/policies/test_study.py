@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from policies.study import StudyCell, curve_file, grid, main, run_curves, run_study
+from study.grid import StudyCell, curve_file, grid, main, run_curves, run_study
 
 
 def test_grid_order_and_bad_names():
@@ -80,7 +80,7 @@ def test_demos_cells_take_the_experiments_root_and_stale_roots_are_refused(tmp_p
 
 def test_dda_cells_train_with_the_dda_recipe_on_the_same_data():
     """dda_* methods run ``experiment=<experiment>_dda`` (cpu_dda), on the dataset the DP cells of that regime use."""
-    from policies.study import experiment_dataset_root
+    from study.grid import experiment_dataset_root
 
     cell = StudyCell("pick_place", "diverse", "dda_argus", 0)
     cmd = cell.command("cpu", "outputs/study", "results")

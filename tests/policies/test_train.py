@@ -142,7 +142,7 @@ def test_wandb_logger_disabled_mode(synthetic_data_dir, tmp_path):
 
 def test_batched_and_one_at_a_time_evaluation_agree(bench_dataset_root, tmp_path):
     """The same episodes, stepped one by one or four at a time through one policy call, end identically."""
-    from argus.bench.evaluate import evaluate_policy
+    from argus_bench.evaluate import evaluate_policy
     from policies.evaluation import load_policy
 
     out = train(compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
@@ -164,8 +164,8 @@ def test_the_env_feeds_a_head_what_training_fed_it(bench_dataset_root, tmp_path,
     """A training layout replayed in the env: its first observation, through the evaluation path
     (to_policy_observation -> select_action), gives the head the same views and the same first action
     as the dataset frame through the training path (a mismatch would fail a baseline silently)."""
-    from argus.bench.env import TabletopEnv
-    from argus.bench.evaluate import to_policy_observation
+    from argus_bench.tabletop.env import TabletopEnv
+    from argus_bench.evaluate import to_policy_observation
     from policies.build import build
     from policies.common import obs_to_batch
 
@@ -193,11 +193,11 @@ def test_the_env_feeds_a_head_what_training_fed_it(bench_dataset_root, tmp_path,
 
 
 def test_offline_action_error(bench_dataset_root, tmp_path):
-    """policies.offline: a head's chunk error on dataset frames, beside the hold-still floor computed here."""
+    """study.offline: a head's chunk error on dataset frames, beside the hold-still floor computed here."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from policies.evaluation import load_policy
-    from policies.offline import main, offline_error
+    from study.offline import main, offline_error
 
     out = train(compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=none",
                                "steps=2", "progress=false", f"output_dir={tmp_path}"]))
@@ -275,7 +275,7 @@ def test_checkpoints_leave_out_the_frozen_reconstruction(bench_dataset_root, tmp
     policy, _ = load_policy(a["checkpoint"])  # rebuilt from the config, weights from the file
     torch.testing.assert_close(policy.preprocess.layer.reconstruction.model.state_dict()["camera_head.trunk.0.norm1.weight"],
                                a["policy"].preprocess.layer.reconstruction.model.state_dict()["camera_head.trunk.0.norm1.weight"])
-    from argus.bench.evaluate import evaluate_policy
+    from argus_bench.evaluate import evaluate_policy
 
     res = evaluate_policy(policy, "pick_place", regions=("a",), episodes_per_region=1, image_size=32, max_steps=2, progress=False)
     assert res.timing["env_steps"] == 2

@@ -28,7 +28,7 @@ __all__ = [
 ]
 
 EXPORT_META = "argus_vggt.json"
-"""Written by ``argus.models.vggt.finetune`` beside ``config.json`` / ``model.safetensors``: the input size
+"""Written by ``training.vggt.train`` beside ``config.json`` / ``model.safetensors``: the input size
 the model was trained at (``VGGTReconstruction`` reads its width)."""
 
 logger = logging.getLogger(__name__)

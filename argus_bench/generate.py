@@ -1,6 +1,6 @@
 """Generate expert demonstrations as a LeRobot v3 dataset.
 
-    python -m argus.bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir> \\
+    python -m argus_bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir> \\
         [seed=0] [image_size=128] [repo_id=...] [overwrite=false]
 
 Hydra-style ``key=value`` overrides (``+key=value`` and ``--key=value`` are accepted too).
@@ -12,9 +12,9 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 
-from argus.bench.cameras import REGIMES
-from argus.bench.dataset import GenerateConfig, generate
-from argus.bench.tasks import TASK_INSTRUCTIONS, TASKS
+from argus_bench.tabletop.cameras import REGIMES
+from argus_bench.tabletop.dataset import GenerateConfig, generate
+from argus_bench.tabletop.tasks import TASK_INSTRUCTIONS, TASKS
 
 _HELP_OPTIONS = {
     "task": f"one of {', '.join(TASKS)}",
@@ -37,7 +37,7 @@ _HELP_OPTIONS = {
 def help_text() -> str:
     d = GenerateConfig()
     lines = [
-        "usage: python -m argus.bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir> [key=value ...]",
+        "usage: python -m argus_bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir> [key=value ...]",
         "",
         "Writes N scripted-expert demonstrations of a benchmark task as a LeRobot v3 dataset",
         "(cameras cam0/cam1: RGB, depth, per-frame calibration; state; action; task string).",

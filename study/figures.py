@@ -1,6 +1,6 @@
 """The protocol at a glance: the five camera regions seen from above and sample views of each.
 
-python -m argus.bench.figures [out=docs/bench_regions.png] [task=pick_place] [seed=0]
+python -m study.figures [out=docs/bench_regions.png] [task=pick_place] [seed=0]
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from argus.bench.cameras import BAND, FIXED_POSES, REGIONS, CameraPose
-from argus.bench.env import TabletopEnv
-from argus.bench.scene import WORKSPACE_CENTER
+from argus_bench.tabletop.cameras import BAND, FIXED_POSES, REGIONS, CameraPose
+from argus_bench.tabletop.env import TabletopEnv
+from argus_bench.tabletop.scene import WORKSPACE_CENTER
 
 REGION_COLORS = {
     "a": (230, 60, 50),

@@ -1,6 +1,6 @@
 """Offline action error of a trained head on dataset frames (training or held-out episodes).
 
-    python -m policies.offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [seed=0] [starts=false]
+    python -m study.offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [seed=0] [starts=false]
 
 For ``frames`` frames drawn evenly from the dataset, the head predicts its action chunk from the
 frame's observation history (what ``select_action`` would execute: ``n_action_steps`` actions)
@@ -107,7 +107,7 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
 
 def _parse(argv: Sequence[str]) -> dict[str, str]:
     return parse_kv(argv, ("checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema", "starts"), ("checkpoint", "root"),
-                    "python -m policies.offline checkpoint=PATH root=DATASET")
+                    "python -m study.offline checkpoint=PATH root=DATASET")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

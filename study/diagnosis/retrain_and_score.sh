@@ -13,9 +13,9 @@ H=data/bench_pick_place_fixed_cpu64_heldout_seed7
 .venv/bin/python train.py experiment=cpu policy=dp "$@" dataset.task=pick_place dataset.regime=fixed seed=0 \
   final_eval.enabled=true final_eval.results_file=$R/results.json hydra.run.dir=$R progress=false \
   $( [ -f $R/checkpoints/last.pt ] && echo resume=true )
-[ -f $H/meta/info.json ] || .venv/bin/python -m argus.bench.generate task=pick_place regime=fixed episodes=40 root=$H seed=7 image_size=64 workers=0
+[ -f $H/meta/info.json ] || .venv/bin/python -m argus_bench.generate task=pick_place regime=fixed episodes=40 root=$H seed=7 image_size=64 workers=0
 for starts in true false; do
-  .venv/bin/python -m policies.offline checkpoint=$R/checkpoints/last.pt root=$T starts=$starts > $R/offline_train_starts_$starts.json
-  .venv/bin/python -m policies.offline checkpoint=$R/checkpoints/last.pt root=$H starts=$starts > $R/offline_heldout_starts_$starts.json
+  .venv/bin/python -m study.offline checkpoint=$R/checkpoints/last.pt root=$T starts=$starts > $R/offline_train_starts_$starts.json
+  .venv/bin/python -m study.offline checkpoint=$R/checkpoints/last.pt root=$H starts=$starts > $R/offline_heldout_starts_$starts.json
 done
-.venv/bin/python -m policies.offline checkpoint=$R/checkpoints/step_0001500.pt root=$T starts=true > $R/offline_train_starts_true_step1500.json
+.venv/bin/python -m study.offline checkpoint=$R/checkpoints/step_0001500.pt root=$T starts=true > $R/offline_train_starts_true_step1500.json

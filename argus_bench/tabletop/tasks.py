@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from argus.bench.scene import FINGER_HALF, TASK_GEOMETRY
+from argus_bench.tabletop.scene import FINGER_HALF, TASK_GEOMETRY
 
 
 TASK_INSTRUCTIONS = {
@@ -97,7 +97,7 @@ class Expert:
 class Task:
     name: str = ""
 
-    def __init__(self, sim) -> None:  # sim: argus.bench.env.TabletopEnv internals
+    def __init__(self, sim) -> None:  # sim: argus_bench.tabletop.env.TabletopEnv internals
         self.sim = sim
         self.geo = TASK_GEOMETRY[self.name]
         self.instruction = TASK_INSTRUCTIONS[self.name]

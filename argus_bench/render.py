@@ -14,7 +14,7 @@ import weakref
 
 import numpy as np
 
-from argus.bench import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
+from argus_bench import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 import mujoco  # noqa: E402
 

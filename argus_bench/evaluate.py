@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from argus.bench.cameras import REGIONS
-from argus.bench.env import TabletopEnv
-from argus.bench.scene import CAMERA_NAMES
+from argus_bench.tabletop.cameras import REGIONS
+from argus_bench.tabletop.env import TabletopEnv
+from argus_bench.tabletop.scene import CAMERA_NAMES
 
 EVAL_CAMERAS = ("fixed", *REGIONS)
 """What ``regions`` may name: the five regions, and ``fixed`` (the fixed regime's own two training

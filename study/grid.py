@@ -1,18 +1,18 @@
 """The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
 
-    python -m policies.study [tasks=pick_place] [regimes=fixed,diverse] \
+    python -m study.grid [tasks=pick_place] [regimes=fixed,diverse] \
         [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_kyc_absolute, dp_argus_features, dp_argus_learned_camera,
         dp_argus_vggt, dda_none, dda_argus) [jobs=1] [experiment=cpu] \
         [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
-    python -m policies.study curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
-    python -m argus.bench.report study      # docs/results.md + chart (+ learning curves) from the cell files
+    python -m study.grid curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
+    python -m study.report study      # docs/results.md + chart (+ learning curves) from the cell files
 
 A cell is (task, regime, method, seed). Each runs ``train.py experiment=<experiment>`` (DDA methods:
 ``experiment=<experiment>_dda``, e.g. ``cpu_dda``) with the method's overrides in
 ``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
 evaluates itself (``final_eval``: the training cameras and the five regions x 10 layouts, the
 reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``
-(:func:`argus.bench.report.cell_path`), the file the tables are made from; commit it.
+(:func:`study.report.cell_path`), the file the tables are made from; commit it.
 
 - A cell whose results file exists is skipped; a killed cell resumes exactly from its last
   checkpoint (``resume=true``) the next time the study runs.
@@ -40,7 +40,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from argus.bench.report import cell_path
+from study.report import cell_path
 from argus.cli import parse_kv, run
 
 log = logging.getLogger("argus.study")
@@ -131,8 +131,8 @@ def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], s
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"methods must be among {sorted(METHODS)}; got {unknown}")
-    from argus.bench.cameras import REGIMES
-    from argus.bench.tasks import TASKS
+    from argus_bench.tabletop.cameras import REGIMES
+    from argus_bench.tabletop.tasks import TASKS
 
     for name, vals, ok in (("tasks", tasks, TASKS), ("regimes", regimes, REGIMES)):
         bad = [v for v in vals if v not in ok]

@@ -133,7 +133,7 @@ class MultiViewFrames(torch.utils.data.Dataset):
         if missing:
             raise ValueError(f"dataset {root} lacks {missing}: VGGT training needs RGB, depth maps and calibration per "
                              "camera (observation.depth.<cam>, camera.<cam>.K, camera.<cam>.T_world_cam; "
-                             "python -m argus.bench.generate writes them)")
+                             "python -m argus_bench.generate writes them)")
         if len(cams) < 2:
             raise ValueError(f"dataset {root} has {len(cams)} camera(s) ({cams}); a VGGT sample needs >= 2 views")
         ep = np.asarray(ds.hf_dataset["episode_index"])

@@ -1,11 +1,11 @@
 """How well an RGB-only backend (a trained VGGT) stands in for sensor depth, measured where ARGUS uses it.
 
-    python -m policies.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
+    python -m study.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
         [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair,depth_consistency] \
         [out=results/vggt_bench/canonical_repose.json] [figure=docs/vggt_bench_repose.png]
 
 For every region (a)-(e) and task, ``layouts`` evaluation episodes (the study's seeds,
-:func:`argus.bench.evaluate.eval_seeds`: layouts and camera pairs no demonstration used) are played by
+:func:`argus_bench.evaluate.eval_seeds`: layouts and camera pairs no demonstration used) are played by
 the scripted expert and observed at the steps in ``frames`` (the arm away, reaching, carrying). Each
 observation goes through the ARGUS layer twice, with the sensor-depth backend and with the RGB-only one,
 and the two canonical views are compared:
@@ -110,8 +110,8 @@ def view_metrics(rec, scale: Tensor, sensor_depth: Tensor, K_in: Tensor, T_world
 def collect_observations(task: str, region: str, layouts: int, frames: Sequence[int], seed: int = 0,
                          image_size: int = 64) -> list[dict[str, Any]]:
     """The expert's evaluation episodes in ``region`` observed at the steps ``frames`` (policy-batch format)."""
-    from argus.bench.env import TabletopEnv
-    from argus.bench.evaluate import eval_seeds
+    from argus_bench.tabletop.env import TabletopEnv
+    from argus_bench.evaluate import eval_seeds
 
     env = TabletopEnv(task, image_size=image_size)
     out: list[dict[str, Any]] = []
@@ -142,8 +142,8 @@ def _layer(overrides: list[str]):
 def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: Sequence[int], seed: int,
                      aligns: Sequence[str], image_size: int = 64) -> tuple[dict[str, Any], dict[str, Any]]:
     """Metrics per (align mode, task, region) and pooled per align mode; also the first layout's views (figure)."""
-    from argus.bench.cameras import REGIONS
-    from argus.bench.evaluate import to_policy_observation
+    from argus_bench.tabletop.cameras import REGIONS
+    from argus_bench.evaluate import to_policy_observation
     from argus.layer import validate_views
     from policies.common import gather_views, obs_to_batch
 
@@ -218,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parse_kv(sys.argv[1:] if argv is None else argv, DEFAULTS, usage=__doc__)
         weights = str(args["weights"])
         if not (Path(weights) / "model.safetensors").is_file():
-            raise ValueError(f"weights must be a directory written by python -m argus.models.vggt.finetune "
+            raise ValueError(f"weights must be a directory written by python -m training.vggt.train "
                              f"(config.json + model.safetensors); got {weights!r} (make vggt-bench trains one)")
         tasks = [t for t in str(args["tasks"]).split(",") if t]
         frames = sorted({int(f) for f in str(args["frames"]).split(",")})

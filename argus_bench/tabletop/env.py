@@ -1,6 +1,6 @@
 """Gymnasium environments of the viewpoint benchmark (one per task).
 
-Observation (dict, keys as in the LeRobot datasets written by :mod:`argus.bench.generate`):
+Observation (dict, keys as in the LeRobot datasets written by :mod:`argus_bench.generate`):
 
 - ``observation.images.cam{0,1}``: uint8 ``[H, W, 3]`` RGB
 - ``observation.depth.cam{0,1}``: float32 ``[H, W]`` z-depth in metres (0 = no measurement)
@@ -13,7 +13,7 @@ gripper command (0 = open, 1 = closed), at ``CONTROL_HZ``. The mocap target move
 commanded pose over the control period (at most ``MAX_STEP`` m and ``MAX_YAW_STEP`` rad per step).
 
 ``reset(seed=s, options={"cameras": ...})``: ``cameras`` is ``"fixed"``, ``"diverse"``, a region
-``"a"``-``"e"`` or two :class:`~argus.bench.cameras.CameraPose`; ``object_seed`` / ``camera_seed``
+``"a"``-``"e"`` or two :class:`~argus_bench.tabletop.cameras.CameraPose`; ``object_seed`` / ``camera_seed``
 override the two random streams derived from ``seed``. Episodes are deterministic given these.
 ``info["is_success"]`` is the task's geometric success check; success terminates the episode.
 """
@@ -25,11 +25,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from argus.bench import _gl  # noqa: F401
-from argus.bench.cameras import DEFAULT_FOVY, CameraPose, mujoco_cam_quat, resolve_cameras
-from argus.bench.render import RGBDRenderer
-from argus.bench.scene import CAMERA_NAMES, FINGER_MAX, build_xml
-from argus.bench.tasks import TASK_CLASSES, TASKS, Task, quat_yaw, yaw_quat
+from argus_bench import _gl  # noqa: F401
+from argus_bench.render import RGBDRenderer
+from argus_bench.tabletop.cameras import DEFAULT_FOVY, CameraPose, mujoco_cam_quat, resolve_cameras
+from argus_bench.tabletop.scene import CAMERA_NAMES, FINGER_MAX, build_xml
+from argus_bench.tabletop.tasks import TASK_CLASSES, TASKS, Task, quat_yaw, yaw_quat
 
 import mujoco  # noqa: E402
 
@@ -43,7 +43,6 @@ STATE_NAMES = ["ee_x", "ee_y", "ee_z", "ee_yaw", "gripper_opening"]
 ACTION_NAMES = ["ee_target_x", "ee_target_y", "ee_target_z", "ee_target_yaw", "gripper_close"]
 MAX_EPISODE_STEPS = {"pick_place": 80, "stack": 80}
 
-ENV_IDS = {"pick_place": "ArgusBench/PickPlace-v0", "stack": "ArgusBench/Stack-v0"}
 
 OBS_MODES = ("rgbd", "rgb", "state")
 
@@ -274,10 +273,3 @@ class TabletopEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def register_envs() -> None:
-    """Register ``ArgusBench/PickPlace-v0`` and ``ArgusBench/Stack-v0`` with gymnasium (idempotent)."""
-    for task, env_id in ENV_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="argus.bench.env:TabletopEnv", kwargs={"task": task})

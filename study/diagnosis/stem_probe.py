@@ -7,7 +7,7 @@ Splits the first convolution of each camera encoder into its RGB and ray parts, 
 variance across frames (what tells layouts apart)."""
 import torch
 from policies.evaluation import load_policy
-from policies.offline import _frames_dataset
+from study.offline import _frames_dataset
 p, _ = load_policy("outputs/kyc_diag/abs/checkpoints/last.pt")
 ds = _frames_dataset(p, "data/bench_pick_place_fixed_cpu64")
 items = [ds[int(i)] for i in range(0, len(ds), max(1, len(ds)//32))][:32]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from argus.bench.scene import WORKSPACE_CENTER
+from argus_bench.tabletop.scene import WORKSPACE_CENTER
 from argus.geometry import intrinsics_from_fov, look_at
 
 DEFAULT_FOVY = 45.0

@@ -1,12 +1,12 @@
 """Train or fine-tune VGGT on multi-view RGB-D LeRobot datasets.
 
-    python -m argus.models.vggt.finetune data.roots=[data/bench_pick_place_diverse] model.config=<config.json> \
+    python -m training.vggt.train data.roots=[data/bench_pick_place_diverse] model.config=<config.json> \
         [model.weights=<file | hub id | exported dir>] [model.freeze=['*aggregator*']] [steps=...] [resume=true]
 
 Configured with Hydra (``configs/vggt_finetune.yaml``). Any :class:`~argus.models.vggt.VGGTConfig` (the
 tiny reference to the 1B model), from scratch or from weights, parts frozen by ``fnmatch`` patterns over
 module names (the official fine-tuning default freezes ``*aggregator*``). The official losses
-(:mod:`argus.models.vggt.losses`), AdamW with linear warm-up and cosine decay, per-module gradient
+(:mod:`training.vggt.losses`), AdamW with linear warm-up and cosine decay, per-module gradient
 clipping (aggregator, camera, depth, point: each at ``optim.grad_clip``), bf16 autocast of the
 aggregator on CUDA, optional EMA. Every ``save_freq`` steps an atomic checkpoint; ``resume=true``
 continues exactly (data order and augmentation are functions of (seed, epoch, index); the RNG,
@@ -35,9 +35,9 @@ from argus.cli import run
 from argus.geometry import rotation_angle_deg
 from argus.io import atomic_torch_save, atomic_write_text, json_hash
 from argus.models.vggt.config import VGGTConfig
-from argus.models.vggt.data import MultiViewFrames
+from training.vggt.data import MultiViewFrames
 from argus.models.vggt.loading import EXPORT_META
-from argus.models.vggt.losses import VGGTLoss
+from training.vggt.losses import VGGTLoss
 from argus.models.vggt.model import VGGT
 from argus.models.vggt.pose_encoding import pose_encoding_to_extri_intri
 
@@ -320,7 +320,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     args = list(sys.argv[1:] if argv is None else argv)
-    cfg_dir = Path(__file__).resolve().parents[3] / "configs"
+    cfg_dir = Path(__file__).resolve().parents[2] / "configs"
 
     def body() -> None:
         if not (cfg_dir / "vggt_finetune.yaml").is_file():

@@ -1,22 +1,8 @@
 """Demonstrations -> LeRobot v3 datasets (lerobot's own writer), written atomically.
 
-Features (H x W = ``image_size``):
-
-=================================  ===========  ===========  =====================================
-key                                dtype        shape        meaning
-=================================  ===========  ===========  =====================================
-``observation.images.cam{0,1}``    image (PNG)  (H, W, 3)    RGB
-``observation.depth.cam{0,1}``     image (TIFF) (H, W, 1)    z-depth, float32 metres, lossless;
-                                                             0 = no measurement (LeRobot depth
-                                                             map: ``info.is_depth_map``)
-``observation.state``              float32      (5,)         ee x, y, z, ee yaw, gripper opening
-``action``                         float32      (5,)         ee target x, y, z, yaw, gripper close
-``camera.cam{0,1}.T_world_cam``    float32      (16,)        row-major OpenCV camera-to-world
-``camera.cam{0,1}.K``              float32      (9,)         row-major intrinsics (stored size)
-=================================  ===========  ===========  =====================================
-
-LeRobot 0.6 returns depth maps as ``(1, H, W)`` float32 in *millimetres* unless the dataset is
-opened with ``depth_output_unit="m"``; :func:`load_dataset` does that.
+Features: :mod:`argus.schema` (cameras ``cam0``/``cam1``; ``observation.state`` = ee x, y, z, ee yaw,
+gripper opening; ``action`` = ee target x, y, z, yaw, gripper close). :func:`load_dataset` opens a dataset
+with depth in metres.
 
 Writing is atomic: episodes go to a hidden sibling directory which is renamed to ``root`` only
 after ``finalize()``. An interrupted run leaves ``root`` untouched (absent, or the previous
@@ -38,71 +24,19 @@ from typing import Any
 
 import numpy as np
 
-from argus.bench.cameras import REGIMES, resolve_cameras
-from argus.bench.env import ACTION_NAMES, CONTROL_HZ, STATE_NAMES, TabletopEnv
-from argus.bench.scene import CAMERA_NAMES
-from argus.bench.tasks import TASKS
+from argus.schema import ACTION, DEPTH_INFO, K_INFO, T_INFO, camera_features, is_depth_key, vector_features
+from argus_bench.tabletop.cameras import REGIMES, resolve_cameras
+from argus_bench.tabletop.env import ACTION_NAMES, CONTROL_HZ, STATE_NAMES, TabletopEnv
+from argus_bench.tabletop.scene import CAMERA_NAMES
+from argus_bench.tabletop.tasks import TASKS
 
-T_INFO = (
-    "T_world_cam: 4x4 camera-to-world rigid transform, flattened row-major (16,). Camera frame = "
-    "OpenCV (x right, y down, z forward); world = robot base frame, metres, z up."
-)
-K_INFO = (
-    "K: 3x3 pinhole intrinsics in pixels of the stored image, flattened row-major (9,); pixel "
-    "centres at integer + 0.5 (pixel (0, 0) covers [0, 1) x [0, 1))."
-)
-DEPTH_INFO = (
-    "z-depth along the camera's optical axis, float32 metres as stored (LeRobot returns mm unless "
-    "opened with depth_output_unit='m'); 0 = no measurement. Same size and camera as "
-    "observation.images.<cam>."
-)
 MARKER = "meta/argus_bench.json"
 """Written last into a complete dataset: generation config and per-episode seeds/cameras."""
 
 
-def camera_features(
-    cameras: Sequence[str], image_size: tuple[int, int], depth: bool = True, calibration: bool = True, video: bool = False
-) -> dict[str, dict[str, Any]]:
-    """LeRobot feature spec of the camera streams: RGB, depth maps (``is_depth_map``) and calibration.
-
-    The one schema of the project's datasets (benchmark and synthetic alike); ``video`` stores the
-    image streams in LeRobot's video format instead of PNG / TIFF frames.
-    """
-    h, w = image_size
-    kind = "video" if video else "image"
-    f: dict[str, dict[str, Any]] = {}
-    for n in cameras:
-        f[f"observation.images.{n}"] = {"dtype": kind, "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-    for n in cameras if depth else ():
-        f[f"observation.depth.{n}"] = {
-            "dtype": kind,
-            "shape": (h, w, 1),
-            "names": ["height", "width", "channels"],
-            "info": {"is_depth_map": True, "depth_unit": "m", "convention": DEPTH_INFO},
-        }
-    for n in cameras if calibration else ():
-        f[f"camera.{n}.T_world_cam"] = {
-            "dtype": "float32",
-            "shape": (16,),
-            "names": [f"T{r}{c}" for r in range(4) for c in range(4)],
-            "info": {"convention": T_INFO},
-        }
-        f[f"camera.{n}.K"] = {
-            "dtype": "float32",
-            "shape": (9,),
-            "names": [f"K{r}{c}" for r in range(3) for c in range(3)],
-            "info": {"convention": K_INFO},
-        }
-    return f
-
-
 def dataset_features(image_size: tuple[int, int], video: bool = False) -> dict[str, dict[str, Any]]:
-    """LeRobot feature spec of a benchmark dataset."""
-    return {
-        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
-        "action": {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
-        **camera_features(CAMERA_NAMES, image_size, video=video),
-    }
+    """LeRobot feature spec of a tabletop dataset (:mod:`argus.schema`)."""
+    return {**vector_features(STATE_NAMES, ACTION_NAMES), **camera_features(CAMERA_NAMES, image_size, video=video)}
 
 
 def episode_seed(seed: int, episode: int, attempt: int) -> int:
@@ -132,7 +66,7 @@ def record_demo(
             env.set_cameras(resolve_cameras(cameras, cam_rng, env.fovy))
             obs = env.observe()
         action = expert.act()
-        frames.append({**obs, "action": action})
+        frames.append({**obs, ACTION: action})
         obs, _, _, _, info = env.step(action)
     return frames, bool(info["is_success"])
 
@@ -140,7 +74,7 @@ def record_demo(
 def _to_lerobot_frame(frame: dict[str, np.ndarray], task: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in frame.items():
-        out[k] = v[..., None] if k.startswith("observation.depth.") else v
+        out[k] = v[..., None] if is_depth_key(k) else v
     out["task"] = task
     return out
 
@@ -350,7 +284,7 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
         "expert_failures": failures,
         "seconds": elapsed,
         "episodes": episodes_meta,
-        "conventions": {"T_world_cam": T_INFO, "K": K_INFO, "depth": DEPTH_INFO},
+        "conventions": {"T_world_cam": T_INFO.format(frame="robot base frame"), "K": K_INFO, "depth": DEPTH_INFO},
     }
     (tmp / MARKER).write_text(json.dumps(summary, indent=1))
     if root.exists():  # overwrite=true: swap in the new copy, then drop the old one

@@ -1,0 +1,64 @@
+"""A benchmark env in the observation layout of LeRobot's rollout (``lerobot-eval``).
+
+LeRobot's rollout keeps ``pixels`` and ``agent_pos`` and passes other array keys through as
+``observation.<key>``; :class:`LeRobotLayout` therefore hands out ``depth.<cam>`` (->
+``observation.depth.<cam>``, in ``depth_unit``) and the calibration of the episode's cameras as
+``camera.<cam>.K`` / ``camera.<cam>.T_world_cam`` (-> ``observation.camera.<cam>.*``, which the ARGUS
+view reads like a dataset's ``camera.*`` columns).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+NEW_ROLLOUT_OPTION = "lerobot_new_rollout"  # lerobot.envs.utils: marks rollout()'s own resets
+
+
+class LeRobotLayout(gym.Wrapper):
+    """A benchmark env (e.g. :class:`~argus_bench.tabletop.env.TabletopEnv`) with observations in the layout LeRobot's rollout expects."""
+
+    def __init__(self, env, depth_unit: str = "mm") -> None:
+        super().__init__(env)
+        if depth_unit not in ("m", "mm"):
+            raise ValueError(f"depth_unit must be 'm' or 'mm'; got {depth_unit!r}")
+        self.depth_scale = 1000.0 if depth_unit == "mm" else 1.0
+        self._max_episode_steps = env.max_episode_steps
+        src = env.observation_space.spaces
+        cams = [k.split(".", 2)[2] for k in src if k.startswith("observation.images.")]
+        spaces: dict[str, gym.Space] = {"pixels": gym.spaces.Dict({c: src[f"observation.images.{c}"] for c in cams}),
+                                        "agent_pos": src["observation.state"]}
+        for c in cams:
+            if f"observation.depth.{c}" in src:
+                spaces[f"depth.{c}"] = gym.spaces.Box(0.0, np.inf, src[f"observation.depth.{c}"].shape, np.float32)
+            spaces[f"camera.{c}.K"] = src[f"camera.{c}.K"]
+            spaces[f"camera.{c}.T_world_cam"] = src[f"camera.{c}.T_world_cam"]
+        self.observation_space = gym.spaces.Dict(spaces)
+        self.cameras = cams
+
+    @property
+    def task_description(self) -> str:
+        return self.env.unwrapped.instruction
+
+    def _convert(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
+        out: dict[str, Any] = {"pixels": {c: obs[f"observation.images.{c}"] for c in self.cameras},
+                               "agent_pos": obs["observation.state"]}
+        for c in self.cameras:
+            if f"observation.depth.{c}" in obs:
+                out[f"depth.{c}"] = (obs[f"observation.depth.{c}"] * self.depth_scale).astype(np.float32)
+            out[f"camera.{c}.K"] = obs[f"camera.{c}.K"]
+            out[f"camera.{c}.T_world_cam"] = obs[f"camera.{c}.T_world_cam"]
+        return out
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        opts = {k: v for k, v in (options or {}).items() if k != NEW_ROLLOUT_OPTION}
+        obs, info = self.env.reset(seed=seed, options=opts or None)
+        return self._convert(obs), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._convert(obs), reward, terminated, truncated, info
+
+
