@@ -30,7 +30,7 @@ install: $(STAMP)
 
 ## The main job: the ARGUS layer on an analytic tabletop; writes PNGs and prints PSNR.
 demo: $(STAMP)
-	$(PY) -m argus.demo --out outputs/demo
+	$(PY) -m argus.demo out=outputs/demo
 
 ## The default test suite (slow tests excluded; see pyproject's markers).
 test: $(STAMP)
@@ -93,11 +93,11 @@ vggt-bench: $(STAMP)
 ## in the five regions (results/<task>/<regime>/<method>/seed<S>.json, commit them), then the tables and chart.
 STUDY ?= jobs=2
 study: $(STAMP)
-	$(PY) -m study.grid $(STUDY)
-	$(PY) -m study.report study
+	$(PY) -m study run $(STUDY)
+	$(PY) -m study report
 
 report: $(STAMP)
-	$(PY) -m study.report study
+	$(PY) -m study report
 
 clean:
 	rm -rf outputs multirun .pytest_cache

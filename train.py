@@ -27,6 +27,8 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
+import policies.hydra_schemas  # noqa: F401 - registers the policy config schemas (configs/policy/*.yaml build on them)
+
 log = logging.getLogger("argus.train")
 
 

@@ -34,13 +34,11 @@ from typing import Any
 
 import numpy as np
 
-from argus.cli import parse_kv, run
+from argus.cli import parse_kv, run, to_int, wants_help
+from argus.schema import K_feature, K_key, T_feature, T_key, calibration_keys, cameras_in, depth_key, image_key
 
 __all__ = ["CameraCalibration", "import_calibration", "load_calibration_file", "reprojection_check", "rescale_K"]
 
-T_INFO = ("row-major 4x4 camera-to-world (T_world_cam), OpenCV camera axes (x right, y down, z forward), "
-          "world = {frame}, metres")
-K_INFO = "row-major 3x3 pinhole intrinsics in pixels of the stored image; pixel centres at integer + 0.5"
 
 
 class CameraCalibration(dict):
@@ -157,24 +155,20 @@ def import_calibration(root: str | Path, out: str | Path, file: str | Path, repo
     frame, cams = load_calibration_file(file)
     ds = LeRobotDataset(repo_id or "argus/uncalibrated", root=root)
     feats = ds.meta.features
-    have = sorted(k.split(".", 2)[2] for k in feats if k.startswith("observation.images."))
+    have = cameras_in(feats)
     unknown = sorted(set(cams) - set(have))
     if unknown:
         raise ValueError(f"file names cameras {unknown} that the dataset does not have (it has {have})")
-    already = sorted(k for c in cams for k in (f"camera.{c}.K", f"camera.{c}.T_world_cam") if k in feats)
+    already = sorted(k for c in cams for k in calibration_keys(c) if k in feats)
     if already:
         raise ValueError(f"the dataset already has {already}; remove them first (lerobot's remove_feature)")
     n = ds.num_frames
     new: dict[str, tuple[np.ndarray, dict]] = {}
     for c, cal in cams.items():
-        h, w = feats[f"observation.images.{c}"]["shape"][:2]
+        h, w = feats[image_key(c)]["shape"][:2]
         K = rescale_K(cal["K"], cal["image_size"], (h, w), f"cameras.{c}.K")
-        new[f"camera.{c}.K"] = (np.tile(K.astype(np.float32).reshape(1, 9), (n, 1)), {
-            "dtype": "float32", "shape": [9], "names": [f"K{r}{q}" for r in range(3) for q in range(3)],
-            "info": {"convention": K_INFO}})
-        new[f"camera.{c}.T_world_cam"] = (np.tile(cal["T_world_cam"].astype(np.float32).reshape(1, 16), (n, 1)), {
-            "dtype": "float32", "shape": [16], "names": [f"T{r}{q}" for r in range(4) for q in range(4)],
-            "info": {"convention": T_INFO.format(frame=frame), "frame": frame}})
+        new[K_key(c)] = (np.tile(K.astype(np.float32).reshape(1, 9), (n, 1)), K_feature())
+        new[T_key(c)] = (np.tile(cal["T_world_cam"].astype(np.float32).reshape(1, 16), (n, 1)), T_feature(frame))
     try:
         return add_features(ds, new, output_dir=out, repo_id=repo_id or f"{ds.repo_id}_calibrated")
     except Exception:
@@ -191,8 +185,8 @@ def reprojection_check(root: str | Path, out: str | Path, frames: int = 3) -> li
     from argus.geometry import invert_rigid, project_points, transform_points, unproject_depth
 
     ds = LeRobotDataset("argus/check", root=Path(root), depth_output_unit="m")
-    cams = sorted(k.split(".", 2)[2] for k in ds.meta.features if k.startswith("observation.images."))
-    need = [k for c in cams for k in (f"observation.depth.{c}", f"camera.{c}.K", f"camera.{c}.T_world_cam")
+    cams = cameras_in(ds.meta.features)
+    need = [k for c in cams for k in (depth_key(c), *calibration_keys(c))
             if k not in ds.meta.features]
     if need or len(cams) < 2:
         raise ValueError(f"root must be a dataset with >= 2 cameras with depth and calibration; lacks {need or cams}")
@@ -202,16 +196,16 @@ def reprojection_check(root: str | Path, out: str | Path, frames: int = 3) -> li
     for i in np.linspace(0, ds.num_frames - 1, max(1, int(frames))).round().astype(int):
         item = ds[int(i)]
         for c in cams:
-            img = (item[f"observation.images.{c}"].permute(1, 2, 0).numpy() * 255).astype(np.uint8).copy()
+            img = (item[image_key(c)].permute(1, 2, 0).numpy() * 255).astype(np.uint8).copy()
             H, W = img.shape[:2]
-            K_c = item[f"camera.{c}.K"].reshape(3, 3)
-            T_cw = invert_rigid(item[f"camera.{c}.T_world_cam"].reshape(4, 4))
+            K_c = item[K_key(c)].reshape(3, 3)
+            T_cw = invert_rigid(item[T_key(c)].reshape(4, 4))
             for o in cams:
                 if o == c:
                     continue
-                d = item[f"observation.depth.{o}"].reshape(H, W)
-                pts = unproject_depth(d, item[f"camera.{o}.K"].reshape(3, 3)).reshape(-1, 3)[d.flatten() > 0]
-                world = transform_points(item[f"camera.{o}.T_world_cam"].reshape(4, 4), pts)
+                d = item[depth_key(o)].reshape(H, W)
+                pts = unproject_depth(d, item[K_key(o)].reshape(3, 3)).reshape(-1, 3)[d.flatten() > 0]
+                world = transform_points(item[T_key(o)].reshape(4, 4), pts)
                 uv, z = project_points(transform_points(T_cw, world), K_c)
                 ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
                 if not bool(ok.any()):  # camera o sees nothing camera c sees
@@ -227,9 +221,14 @@ def reprojection_check(root: str | Path, out: str | Path, frames: int = 3) -> li
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
+    usage = ("usage: python -m argus.calibration import root=<dataset> out=<new dataset> file=<cameras.yaml>\n"
+             "       python -m argus.calibration check root=<dataset> out=<dir> [frames=3]")
+    if wants_help(args):
+        print(usage)
+        return 0
     if not args or args[0] not in ("import", "check"):
-        print("usage: python -m argus.calibration import root=<dataset> out=<new dataset> file=<cameras.yaml>\n"
-              "       python -m argus.calibration check root=<dataset> out=<dir> [frames=3]", file=sys.stderr)
+        print(f"error: the first argument must be import or check; got {args[0] if args else 'nothing'!r} "
+              "(python -m argus.calibration help)", file=sys.stderr)
         return 2
     def body() -> None:
         need = ("root", "out", "file") if args[0] == "import" else ("root", "out")
@@ -238,7 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             ds = import_calibration(kv["root"], kv["out"], kv["file"], kv.get("repo_id"))
             print(f"wrote {ds.root} ({ds.num_frames} frames, calibration of {len(load_calibration_file(kv['file'])[1])} camera(s))")
         else:
-            for p in reprojection_check(kv["root"], kv["out"], int(kv.get("frames", 3))):
+            for p in reprojection_check(kv["root"], kv["out"], to_int("frames", kv.get("frames", 3), minimum=1)):
                 print(p)
 
     return run(body)

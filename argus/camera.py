@@ -9,7 +9,9 @@ import torch
 from torch import Tensor, nn
 
 from argus.checks import check_image_size, check_intrinsics, check_rigid, check_shape
-from argus.geometry import intrinsics_from_fov, invert_rigid, look_at, pose_from_axis_angle, rotation_angle_deg, transform_points
+from argus.geometry import (
+    intrinsics_from_fov, invert_rigid, look_at, pose_from_axis_angle, rotation_angle_deg, spherical_direction, transform_points,
+)
 
 __all__ = ["CanonicalCamera"]
 
@@ -36,11 +38,11 @@ def _box_corners(b: Tensor) -> Tensor:
 
 
 def _view_direction(direction: Sequence[float] | Tensor) -> Tensor:
-    """Unit vector from the box centre to the eye, from a 3-vector or ``(azimuth, elevation)`` degrees."""
+    """Unit vector from the box centre to the eye, from a 3-vector or ``(azimuth, elevation)`` degrees
+    (:func:`argus.geometry.spherical_direction`: azimuth from +x, counter-clockwise from above)."""
     d = torch.as_tensor(direction, dtype=torch.float64)
     if d.shape == (2,) and bool(torch.isfinite(d).all()):
-        az, el = torch.deg2rad(d)
-        d = torch.stack([el.cos() * az.cos(), el.cos() * az.sin(), el.sin()])
+        d = spherical_direction(d[0], d[1])
     if d.shape != (3,) or not bool(torch.isfinite(d).all()) or float(d.norm()) < 1e-9:
         raise ValueError(f"direction must be a non-zero 3-vector (box centre -> eye) or (azimuth, elevation) in degrees; "
                          f"got {direction!r}")

@@ -4,13 +4,16 @@ Two RGB-D views from cameras 120 degrees apart go through the layer; each case w
 (input views | canonical render | analytic ground truth | error) and prints PSNR on covered
 pixels and the coverage of the canonical pixels whose surface some input view observes.
 
-    python -m argus.demo --out outputs/demo
+    python -m argus.demo [out=outputs/demo] [device=auto|cpu|cuda]
+
+Options (key=value): ``out`` the folder for the PNGs and metrics.json; ``device`` where the layer runs
+(auto: cuda where present, else cpu).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -20,6 +23,7 @@ import torch.nn.functional as F
 from PIL import Image, ImageDraw
 
 import argus
+from argus.cli import parse_typed, run_tool, to_device
 from argus.reconstruction import DepthReconstruction
 from argus.synthetic import TabletopScene, canonical_ground_truth, intrinsics_from_fov, orbit_camera, psnr_coverage
 
@@ -36,9 +40,9 @@ CASES = {
 
 
 def make_views(scene: TabletopScene) -> dict[str, torch.Tensor]:
-    """Two RGB-D views, azimuth -60 and +60 degrees (1.34 m baseline), as a batch of one."""
+    """Two RGB-D views, azimuth -150 and -30 degrees (either side of -y; 1.34 m baseline), as a batch of one."""
     K = intrinsics_from_fov(55.0, VIEW_SIZE).expand(2, 3, 3).contiguous()
-    T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])
+    T = torch.stack([orbit_camera(-150, 45, 1.0), orbit_camera(-30, 40, 1.1)])
     rgb, depth = scene.render(K, T, VIEW_SIZE)
     return dict(images=rgb[None], intrinsics=K[None], extrinsics=T[None], depth=depth[None])
 
@@ -68,13 +72,19 @@ def panel(views: torch.Tensor, render: torch.Tensor, gt: torch.Tensor, title: st
     return canvas
 
 
-def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", type=Path, default=Path("outputs/demo"), help="folder for the PNGs and metrics.json")
-    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    dev = torch.device(args.device)
+OPTIONS = {"out": "outputs/demo", "device": "auto"}
+USAGE = "python -m argus.demo [out=outputs/demo] [device=auto|cpu|cuda]"
+
+
+def parse_args(argv: list[str]) -> dict[str, object]:
+    """``key=value`` arguments -> ``{"out": Path, "device": torch.device}`` (ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, usage=USAGE)
+    return {"out": Path(a["out"]), "device": to_device("device", a["device"])}
+
+
+def demo(out_dir: Path, dev: torch.device) -> dict[str, dict[str, float]]:
+    """Run every case of :data:`CASES` on ``dev``; write the PNGs and ``metrics.json`` to ``out_dir``; return the metrics."""
+    out_dir.mkdir(parents=True, exist_ok=True)
 
     scene = TabletopScene()
     views = {k: v.to(dev) for k, v in make_views(scene).items()}
@@ -95,12 +105,20 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
         psnr, cov = psnr_coverage(out.image[0], out.mask[0], gt_rgb, observable)
         results[name] = dict(psnr_db=round(psnr, 2), coverage=round(cov, 4), scale=round(float(out.cloud.scale[0]), 4), seconds=round(dt, 3))
         title = f"{name} (align={mode}): PSNR {psnr:.2f} dB on covered pixels, coverage {cov:.1%}, scale s={float(out.cloud.scale[0]):.4f}"
-        panel(views["images"][0], out.image[0], gt_rgb, title).save(args.out / f"{name}.png")
+        panel(views["images"][0], out.image[0], gt_rgb, title).save(out_dir / f"{name}.png")
         print(f"  {name:34s} align={mode:12s} PSNR {psnr:6.2f} dB  coverage {cov:6.1%}  s={float(out.cloud.scale[0]):.4f}  {dt * 1e3:6.0f} ms")
-    (args.out / "metrics.json").write_text(json.dumps(results, indent=2))
-    print(f"wrote {len(CASES)} PNGs and metrics.json to {args.out}/")
+    (out_dir / "metrics.json").write_text(json.dumps(results, indent=2))
+    print(f"wrote {len(CASES)} PNGs and metrics.json to {out_dir}/")
     return results
 
 
+def main(argv: list[str] | None = None) -> int:
+    """``python -m argus.demo key=value ...`` (see the module docstring); exit code 2 on a bad argument."""
+    def body(a: dict) -> None:
+        demo(a["out"], a["device"])
+
+    return run_tool(argv, parse_args, body, __doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -25,6 +25,7 @@ __all__ = [
     "camera_centers",
     "make_pose",
     "look_at",
+    "spherical_direction",
     "project_points",
     "unproject_depth",
     "pose_from_axis_angle",
@@ -91,6 +92,22 @@ def look_at(eye: Tensor, target: Tensor, up: Tensor) -> Tensor:
     x = F.normalize(x, dim=-1)
     y = torch.linalg.cross(z, x, dim=-1)
     return make_pose(torch.stack([x, y, z], dim=-1), eye)
+
+
+def spherical_direction(azimuth_deg: Tensor | float, elevation_deg: Tensor | float) -> Tensor:
+    """Unit vector ``[..., 3]`` (world frame) for azimuth / elevation in degrees, broadcast together.
+
+    The project's one spherical convention (cameras, regions, the canonical camera's ``direction``):
+    in the world = robot base frame (z up), azimuth is measured counter-clockwise seen from above
+    from the +x axis (0 -> +x, 90 -> +y), elevation up from the xy-plane (90 -> +z):
+    ``(cos el cos az, cos el sin az, sin el)``. Python numbers become float64; a camera at
+    ``target + distance * spherical_direction(az, el)`` looks back along ``-direction``.
+    """
+    az, el = (x if isinstance(x, Tensor) else torch.as_tensor(x, dtype=torch.float64) for x in (azimuth_deg, elevation_deg))
+    if not (az.is_floating_point() and el.is_floating_point()) or not bool(torch.isfinite(az).all() & torch.isfinite(el).all()):
+        raise ValueError(f"azimuth_deg and elevation_deg must be finite floating-point degrees; got {azimuth_deg!r}, {elevation_deg!r}")
+    az, el = torch.deg2rad(az), torch.deg2rad(el)
+    return torch.stack(torch.broadcast_tensors(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()), dim=-1)
 
 
 def project_points(points_cam: Tensor, K: Tensor, orthographic: bool = False, eps: float = 1e-8) -> tuple[Tensor, Tensor]:

@@ -8,6 +8,8 @@ from typing import Any
 
 import torch
 
+from argus.schema import DEPTH_SCALE_TO_M, depth_unit_of, is_depth_key
+
 __all__ = ["atomic_torch_save", "atomic_write_text", "json_hash", "read_frames"]
 
 
@@ -63,12 +65,12 @@ def read_frames(dataset: Any, keys: list[str], rows: Any = None) -> dict[str, An
     want = str(getattr(dataset, "depth_output_unit", "m"))
     for k in plain:
         a = np.asarray(cols[k])
-        if k.startswith("observation.depth."):
+        if is_depth_key(k):
             if a.ndim == 4 and a.shape[-1] == 1:
                 a = a[..., 0]  # (N, H, W, 1) depth images -> (N, H, W)
-            stored = str(((dataset.meta.features[k].get("info") or {}).get("depth_unit")) or "m")
+            stored = depth_unit_of(dataset.meta.features, k)
             if stored != want:  # parquet holds the stored unit; convert to the one the dataset was opened with
-                a = a.astype(np.float32) * {("m", "mm"): 1000.0, ("mm", "m"): 1e-3}[(stored, want)]
+                a = a.astype(np.float32) * (DEPTH_SCALE_TO_M[stored] / DEPTH_SCALE_TO_M[want])
         out[k] = a
     if video:
         ep = np.asarray(cols["episode_index"])
@@ -82,7 +84,7 @@ def read_frames(dataset: Any, keys: list[str], rows: Any = None) -> dict[str, An
                 f = frames[k]
                 if f.ndim == 3:  # one frame: [C, H, W]
                     f = f[None]
-                if k.startswith("observation.depth."):
+                if is_depth_key(k):
                     parts[k].append(f[:, 0].float().numpy())
                 else:
                     x = f if f.dtype == torch.uint8 else (f.clamp(0, 1) * 255).round().to(torch.uint8)

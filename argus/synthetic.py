@@ -17,7 +17,8 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from argus.geometry import (
-    intrinsics_from_fov, invert_rigid, look_at, pixel_rays, project_points, scale_intrinsics, transform_points, unproject_depth,
+    intrinsics_from_fov, invert_rigid, look_at, pixel_rays, project_points, scale_intrinsics, spherical_direction,
+    transform_points, unproject_depth,
 )
 
 __all__ = ["Box", "Sphere", "TabletopScene", "orbit_camera", "intrinsics_from_fov"]
@@ -134,11 +135,14 @@ class TabletopScene:
 def orbit_camera(
     azimuth_deg: float, elevation_deg: float, distance: float, target: tuple[float, float, float] = (0.0, 0.0, 0.05)
 ) -> Tensor:
-    """``T_world_cam [4, 4]`` on a sphere around ``target``; azimuth 0 is the -y side (the table's
-    head, facing +y), counter-clockwise seen from above."""
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    """``T_world_cam [4, 4]`` looking at ``target`` from ``distance`` m, world z up.
+
+    Azimuth / elevation (degrees) as everywhere in the project (:func:`argus.geometry.spherical_direction`):
+    azimuth 0 on the +x side, counter-clockwise seen from above (-90 is the -y side), elevation up
+    from the xy-plane.
+    """
     tgt = torch.tensor(target, dtype=torch.float64)
-    eye = tgt + distance * torch.tensor([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)], dtype=torch.float64)
+    eye = tgt + distance * spherical_direction(float(azimuth_deg), float(elevation_deg))
     return look_at(eye, tgt, torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)).float()
 
 

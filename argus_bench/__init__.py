@@ -1,6 +1,8 @@
 """Simulated viewpoint benchmarks for ARGUS, each behind a thin gymnasium env (LeRobot's env layout too).
 
 - :mod:`argus_bench.tabletop`: the project's MuJoCo tabletop (``pick_place``, ``stack``).
+- :mod:`argus_bench.metaworld`: Meta-World v3 tasks (``pick-place-v3``, ``peg-insert-side-v3``, ...) with
+  the same cameras, regions, observations and datasets.
 
 Shared by the benchmarks: :mod:`argus_bench.evaluate` (the batched closed-loop evaluation over camera
 regions), :mod:`argus_bench.generate` (``python -m argus_bench.generate benchmark=... key=value``),
@@ -15,7 +17,12 @@ entry point imports the simulator on first ``gym.make``.
 from __future__ import annotations
 
 GYM_NAMESPACE = "gym_argus_bench"
-BENCHMARK_TASKS: dict[str, tuple[str, ...]] = {"tabletop": ("pick_place", "stack")}
+BENCHMARK_TASKS: dict[str, tuple[str, ...]] = {
+    "tabletop": ("pick_place", "stack"),
+    # argus_bench.metaworld.tasks.TASKS (tested equal)
+    "metaworld": ("pick-place-v3", "peg-insert-side-v3", "shelf-place-v3", "pick-place-wall-v3", "push-v3",
+                  "bin-picking-v3", "assembly-v3", "pick-out-of-hole-v3"),
+}
 """Every benchmark's task names (kept here so that listing them imports no simulator)."""
 
 
@@ -50,6 +57,10 @@ def make_env(task: str, layout: str = "argus", episode_length: int | None = None
         from argus_bench.tabletop.env import TabletopEnv
 
         env = TabletopEnv(task, max_episode_steps=episode_length, **kwargs)
+    elif bench == "metaworld":
+        from argus_bench.metaworld.env import MetaWorldEnv
+
+        env = MetaWorldEnv(task, max_episode_steps=episode_length, **kwargs)
     if layout == "argus":
         return env
     from argus_bench.lerobot_layout import LeRobotLayout

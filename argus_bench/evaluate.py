@@ -6,11 +6,15 @@ with a batch dim B (one row per environment):
 
 - ``observation.images.cam{0,1}``: float32 ``[B, 3, H, W]`` in [0, 1]
 - ``observation.depth.cam{0,1}``: float32 ``[B, 1, H, W]`` metres, 0 = no measurement
-- ``observation.state``: float32 ``[B, 5]``
+- ``observation.state``: float32 ``[B, S]`` (S = 5 on the tabletop, 4 on Meta-World)
 - ``camera.cam{0,1}.T_world_cam``: float32 ``[B, 16]``; ``camera.cam{0,1}.K``: float32 ``[B, 9]``
 - ``task``: a list of B task strings
 
-and the action is ``[B, 5]`` (tensor or array; ``[5]`` when B = 1): ee target x, y, z, yaw, gripper.
+and the action is ``[B, A]`` (tensor or array; ``[A]`` when B = 1), the benchmark's action: on the
+tabletop (A = 5) ee target x, y, z, yaw, gripper; on Meta-World (A = 4) hand target x, y, z, grab effort.
+Any benchmark env with the tabletop's surface (``task_name``, ``max_episode_steps``, ``instruction``,
+``task.is_success()``, ``camera_poses``, ``reset(options={"cameras", "object_seed", "camera_seed"})``) runs
+here; :func:`argus_bench.make_env` builds the task's.
 
 For every region (a)-(e) and every object configuration k < K the environment is reset with the
 same object layout k (shared across regions) and a camera pair drawn from the region; seeds are
@@ -24,6 +28,7 @@ from __future__ import annotations
 import inspect
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
@@ -34,12 +39,16 @@ import numpy as np
 import torch
 
 from argus_bench.tabletop.cameras import REGIONS
+from argus_bench import make_env
 from argus_bench.tabletop.env import TabletopEnv
 from argus_bench.tabletop.scene import CAMERA_NAMES
 
 EVAL_CAMERAS = ("fixed", *REGIONS)
 """What ``regions`` may name: the five regions, and ``fixed`` (the fixed regime's own two training
 cameras, a diagnostic: success there minus success in (a) is what the small viewpoint change costs)."""
+
+REPO = Path(__file__).resolve().parents[1]
+"""The checkout this package runs from (paths inside it are recorded relative to it)."""
 
 MAX_ENVS = 50
 """Default cap on environments stepping together in :func:`evaluate_policy`."""
@@ -76,16 +85,16 @@ def to_policy_observation(
     return out
 
 
-def _actions_to_numpy(action: Any, n: int) -> np.ndarray:
-    """A policy's answer for ``n`` environments -> ``[n, 5]`` float32."""
+def _actions_to_numpy(action: Any, n: int, dim: int = 5) -> np.ndarray:
+    """A policy's answer for ``n`` environments -> ``[n, dim]`` float32."""
     if isinstance(action, torch.Tensor):
         action = action.detach().to("cpu", torch.float32).numpy()
     a = np.asarray(action, dtype=np.float32)
     if a.ndim == 1 and n == 1:
         a = a[None]
-    if a.shape != (n, 5):
+    if a.shape != (n, dim):
         raise ValueError(
-            f"select_action must return [{n}, 5] for {n} environment(s) ([5] is accepted for one): x, y, z, yaw, grip; "
+            f"select_action must return [{n}, {dim}] for {n} environment(s) ([{dim}] is accepted for one), the env's action; "
             f"got shape {tuple(np.shape(action))}"
         )
     return a
@@ -118,6 +127,21 @@ def _fit_height(img: np.ndarray, h: int) -> np.ndarray:
 
     w = max(1, round(img.shape[1] * h / img.shape[0]))
     return np.asarray(Image.fromarray(img).resize((w, h), Image.BILINEAR))
+
+
+def portable_path(path: str | Path, run_dir: str | Path | None = None) -> str:
+    """``path`` as a results file records it: never absolute (another machine's layout means nothing).
+
+    Relative to the repository when it lies inside it (the study's runs and data:
+    ``outputs/study/<task>/<regime>/<method>/seed0/checkpoints/last.pt``, ``data/bench_...``), else
+    relative to ``run_dir`` (default: the working directory), with ``..`` where it lies outside it
+    (``final_eval`` of a run elsewhere: ``eval_final/videos/pick_place_a_0.mp4``, ``checkpoints/last.pt``).
+    A relative ``path`` is taken from the working directory. POSIX separators.
+    """
+    p = Path(os.path.abspath(path))
+    if (REPO / "pyproject.toml").is_file() and p.is_relative_to(REPO):
+        return p.relative_to(REPO).as_posix()
+    return Path(os.path.relpath(p, os.path.abspath(run_dir if run_dir is not None else "."))).as_posix()
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: int = 10) -> Path:
@@ -278,7 +302,9 @@ def evaluate_policy(
     ``results.json``, ``results.md`` and ``videos/<task>_<region>_<k>.mp4`` (the first
     ``videos_per_region`` episodes per region). ``env``: one environment, or a list (then
     ``num_envs`` is its length), e.g. to give a privileged policy access. ``meta`` is stored with
-    the timing in ``results.json`` (checkpoint, step, training time, machine).
+    the timing in ``results.json`` (checkpoint, step, training time, machine; callers pass its paths
+    through :func:`portable_path`). The ``videos`` are recorded by :func:`portable_path` with the
+    run folder ``out_dir/..`` as ``run_dir`` (``final_eval``: the training run), never absolute.
     """
     from tqdm import tqdm
 
@@ -290,16 +316,17 @@ def evaluate_policy(
     if not (callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "reset", None))):
         raise ValueError(f"policy must have select_action(observation) and reset(); got {type(policy).__name__}")
     plan = [(r, k, *eval_seeds(seed, r, k)) for r in regions for k in range(episodes_per_region)]
-    given = [] if env is None else ([env] if isinstance(env, TabletopEnv) else list(env))
+    given = [] if env is None else (list(env) if isinstance(env, (list, tuple)) else [env])
     if given and num_envs is not None and num_envs != len(given):
         raise ValueError(f"num_envs must match the {len(given)} environment(s) passed as env; got {num_envs}")
     n_envs = len(given) or min(int(num_envs or MAX_ENVS), len(plan))
     if n_envs < 1:
         raise ValueError(f"num_envs must be >= 1; got {num_envs}")
-    envs = given or [TabletopEnv(task, image_size=image_size) for _ in range(n_envs)]
+    envs = given or [make_env(task, image_size=image_size) for _ in range(n_envs)]
     if any(e.task_name != task for e in envs):
         raise ValueError(f"env must be {task!r} environment(s); got {sorted({e.task_name for e in envs})}")
     steps = int(max_steps or envs[0].max_episode_steps)
+    action_dim = int(np.prod(envs[0].action_space.shape))
     out = Path(out_dir) if out_dir is not None else None
     successes = {r: 0 for r in regions}
     episodes, videos = [], []
@@ -323,7 +350,7 @@ def evaluate_policy(
                 pobs = to_policy_observation(obs, instruction, device)
                 t = time.perf_counter()
                 with torch.inference_mode():
-                    actions = _actions_to_numpy(policy.select_action(pobs), B)
+                    actions = _actions_to_numpy(policy.select_action(pobs), B, action_dim)
                 timing["policy_s"] += time.perf_counter() - t
                 canon = None
                 if canonical_view is not None and any(rec and not d for rec, d in zip(record, done)):
@@ -354,7 +381,8 @@ def evaluate_policy(
                     if canonical_view is not None:
                         last.append(frames[i][-1][:, 2 * envs[i].width:])
                     frames[i].append(np.concatenate(last, axis=1))
-                    videos.append(str(write_video(out / "videos" / f"{task}_{region}_{k}", frames[i])))
+                    videos.append(portable_path(write_video(out / "videos" / f"{task}_{region}_{k}", frames[i],
+                                                          fps=int(envs[i].metadata.get("render_fps", 10))), out.parent))
             bar.update(B)
             bar.set_postfix({r: successes[r] for r in regions})
     finally:
@@ -382,7 +410,7 @@ class ExpertPolicy:
     """
 
     def __init__(self, env: TabletopEnv | Sequence[TabletopEnv]):
-        self.envs = [env] if isinstance(env, TabletopEnv) else list(env)
+        self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
         self._experts: list | None = None
 
     def reset(self) -> None:

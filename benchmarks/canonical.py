@@ -19,8 +19,31 @@ import torch
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from argus.cli import parse_typed, run_tool  # noqa: E402
 
-def main(argv: list[str]) -> None:
+
+OPTIONS = {"canonical": "fit", "size": 64, "layouts": 5}
+USAGE = "python benchmarks/canonical.py [canonical=fit|perspective|...] [size=64] [layouts=5]"
+
+
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments -> typed options (ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, usage=USAGE)
+    names = sorted(p.stem for p in (REPO / "configs" / "canonical").glob("*.yaml"))
+    if a["canonical"] not in names:
+        raise ValueError(f"canonical must be one of {', '.join(names)} (configs/canonical); got {a['canonical']!r}")
+    for k in ("size", "layouts"):
+        if a[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {a[k]}")
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
+def bench(args: dict) -> None:
+    """Print the framing figures and write outputs/canonical/regions.png (see the module docstring)."""
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
 
@@ -32,10 +55,9 @@ def main(argv: list[str]) -> None:
     from argus.geometry import invert_rigid, project_points, transform_points
     from policies.common import obs_to_batch
 
-    args = dict(a.split("=", 1) for a in argv)
-    size, layouts = int(args.get("size", 64)), int(args.get("layouts", 5))
+    size, layouts = args["size"], args["layouts"]
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
-        cfg = compose("train", overrides=["dataset=bench", "preprocess=argus", f"canonical={args.get('canonical', 'fit')}",
+        cfg = compose("train", overrides=["dataset=bench", "preprocess=argus", f"canonical={args['canonical']}",
                                           "hydra.runtime.output_dir=/tmp", "task_name=x", "output_dir=/tmp"])
     pre = instantiate(cfg.preprocess)
     cam = pre.layer.canonical
@@ -74,4 +96,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(main())

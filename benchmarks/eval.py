@@ -1,6 +1,6 @@
 """Cost of closed-loop evaluation per environment step: policies against the scripted expert, same loop.
 
-    .venv/bin/python benchmarks/eval.py [--envs 50] [--steps 40] [--size 64] [--serial-episodes 2]
+    .venv/bin/python benchmarks/eval.py [envs=50] [steps=40] [size=64] [serial_episodes=2] [threads=N]
 
 The expert's per-step cost is the simulator and renderer alone (its actions are free). Each policy is the
 CPU recipe's DP head (experiment=cpu; untrained weights cost what trained ones do) with preprocess=none and
@@ -11,7 +11,6 @@ this run, side by side (target: batched policy <= 3x the expert).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -20,6 +19,12 @@ import torch
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from argus.cli import parse_typed, run_tool  # noqa: E402
+
+OPTIONS = {"envs": 50, "steps": 40, "size": 64, "serial_episodes": 2, "threads": int}
+"""``steps``: control steps per episode (all episodes run to it); ``serial_episodes``: episodes of the one-at-a-time rows."""
+USAGE = "python benchmarks/eval.py [envs=50] [steps=40] [size=64] [serial_episodes=2] [threads=N]"
 
 
 def recipe_policy(preprocess: str, size: int) -> torch.nn.Module:
@@ -57,27 +62,34 @@ def per_step(policy, envs: int, steps: int, size: int, episodes: int | None = No
     return dt / max(res.timing["env_steps"], 1), res.timing["env_steps"]
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--envs", type=int, default=50)
-    ap.add_argument("--steps", type=int, default=40, help="control steps per episode (all episodes run to it)")
-    ap.add_argument("--size", type=int, default=64)
-    ap.add_argument("--serial-episodes", type=int, default=2, help="episodes for the one-at-a-time rows")
-    ap.add_argument("--threads", type=int, default=None)
-    a = ap.parse_args()
-    if a.threads:
-        torch.set_num_threads(a.threads)
-    print(f"torch threads {torch.get_num_threads()}, {a.envs} envs x {a.steps} steps, {a.size} px cameras")
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments -> typed options (ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, usage=USAGE)
+    for k in ("envs", "steps", "size", "serial_episodes", "threads"):
+        if a[k] is not None and a[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {a[k]}")
+    return a
+
+
+def bench(a: dict) -> None:
+    if a["threads"]:
+        torch.set_num_threads(a["threads"])
+    envs, steps, size = a["envs"], a["steps"], a["size"]
+    print(f"torch threads {torch.get_num_threads()}, {envs} envs x {steps} steps, {size} px cameras")
     # the expert finishes early; policies with untrained weights run every step, so compare per env step
-    base, n = per_step(None, a.envs, a.steps, a.size)
+    base, n = per_step(None, envs, steps, size)
     print(f"{'expert (sim + render)':<28} batched  {1000 * base:7.2f} ms/env-step  1.00x  ({n} steps)")
     for name in ("none", "argus"):
-        pol = recipe_policy(name, a.size)
-        b, n = per_step(pol, a.envs, a.steps, a.size)
+        pol = recipe_policy(name, size)
+        b, n = per_step(pol, envs, steps, size)
         print(f"{'DP ' + name:<28} batched  {1000 * b:7.2f} ms/env-step  {b / base:5.2f}x  ({n} steps)")
-        s, n = per_step(pol, 1, a.steps, a.size, episodes=a.serial_episodes)
+        s, n = per_step(pol, 1, steps, size, episodes=a["serial_episodes"])
         print(f"{'DP ' + name:<28} one env  {1000 * s:7.2f} ms/env-step  {s / base:5.2f}x  ({n} steps)")
 
 
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -24,7 +24,7 @@ sys.path.insert(0, str(REPO))
 
 from argus_bench.tabletop import tasks  # noqa: E402
 from argus_bench.tabletop.cameras import FIXED_POSES, REGIONS, CameraPose  # noqa: E402
-from argus.cli import parse_kv  # noqa: E402
+from argus.cli import parse_typed, run_tool  # noqa: E402
 from argus.geometry import invert_rigid, project_points, transform_points, umeyama  # noqa: E402
 
 
@@ -35,11 +35,27 @@ def project(poses: list[CameraPose], points: Tensor, size: int) -> Tensor:
     return project_points(transform_points(invert_rigid(T), points), K)[0]
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = parse_kv(sys.argv[1:] if argv is None else argv, {"region": "a", "pairs": "300", "size": "64", "seed": "0"},
-                    usage=__doc__)
+OPTIONS = {"region": "a", "pairs": 300, "size": 64, "seed": 0}
+USAGE = "python benchmarks/region_warp.py [region=a] [pairs=300] [size=64] [seed=0]"
+
+
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments -> typed options (ValueError on a bad one)."""
+    args = parse_typed(argv, OPTIONS, usage=USAGE)
     if args["region"] not in REGIONS:
         raise ValueError(f"region must be one of {sorted(REGIONS)}; got {args['region']!r}")
+    for k in ("pairs", "size"):
+        if args[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {args[k]}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
+def bench(args: dict) -> None:
+    """Print the figures (see the module docstring)."""
     region, size = REGIONS[str(args["region"])], int(args["size"])
     g = np.linspace(0.0, 1.0, 5)
     (x0, x1), (y0, y1) = tasks.OBJ_X, tasks.OBJ_Y
@@ -68,4 +84,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

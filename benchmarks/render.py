@@ -4,19 +4,20 @@ Workload (issue 2): 406,112 points (two 518x392 RGB-D views of the analytic tabl
 into 224x224. Every figure is a median over repeated runs measured side by side in this one
 process, and ratios are printed, so the machine's load affects both sides alike.
 
-    python benchmarks/render.py [--repeat 15] [--device cpu|cuda]
+    python benchmarks/render.py [repeat=15] [device=cpu|cuda]   # default: cpu, and cuda too where present
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
+import sys
 import time
 
 import torch
 from torch.profiler import ProfilerActivity, profile
 
 import argus
+from argus.cli import parse_typed, run_tool, to_device, to_int
 from argus.demo import CANON_EYE, CANON_SIZE, CANON_TARGET, make_views
 from argus.reconstruction import DepthReconstruction
 from argus.render import hard_zbuffer, splat
@@ -70,12 +71,25 @@ def pytorch3d_points(points, colors, cam, device):
     return lambda: renderer(cloud)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeat", type=int, default=15)
-    ap.add_argument("--device", default=None, help="default: cpu, and cuda too where present")
-    args = ap.parse_args()
-    devices = [torch.device(args.device)] if args.device else [torch.device("cpu")] + ([torch.device("cuda")] if torch.cuda.is_available() else [])
+OPTIONS = {"repeat": 15, "device": str}
+USAGE = "python benchmarks/render.py [repeat=15] [device=cpu|cuda]"
+
+
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments -> ``{"repeat": int, "devices": [torch.device, ...]}`` (ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, usage=USAGE)
+    devices = [to_device("device", a["device"])] if a["device"] else \
+        [torch.device("cpu")] + ([torch.device("cuda")] if torch.cuda.is_available() else [])
+    return {"repeat": to_int("repeat", a["repeat"], minimum=1), "devices": devices}
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
+def bench(args: dict) -> None:
+    """Time the renderers and the layer's stages on each of ``args["devices"]``, ``args["repeat"]`` runs each."""
+    devices, repeat = args["devices"], args["repeat"]
     print(f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads")
 
     views_cpu = make_views(TabletopScene())
@@ -96,7 +110,7 @@ def main() -> None:
         p3d = pytorch3d_points(points[valid].view(1, -1, 3), colors[valid].view(1, -1, 3), cam, dev)
         if p3d is not None:
             fns["pytorch3d PointsRenderer (8 pts/px)"] = p3d
-        res = interleaved(fns, args.repeat, dev)
+        res = interleaved(fns, repeat, dev)
         base = res["hard z-buffer (1 px, scatter-min)"]
         for k, t in res.items():
             print(f"  {k:40s} {t * 1e3:9.1f} ms   {t / base:6.2f}x hard z-buffer")
@@ -106,7 +120,7 @@ def main() -> None:
         # The layer end to end, with the time per stage from its record_function labels.
         layer = argus.ARGUS(DepthReconstruction(), cam).to(dev)
         total = timed(lambda: layer(**views), 1, dev)  # warm-up
-        total = timed(lambda: layer(**views), args.repeat, dev)
+        total = timed(lambda: layer(**views), repeat, dev)
         acts = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if dev.type == "cuda" else [])
         with profile(activities=acts) as prof:
             for _ in range(3):
@@ -114,7 +128,7 @@ def main() -> None:
         # On CUDA kernels run asynchronously: attribute their device time to the stage that launched them.
         stage_time = (lambda e: e.device_time_total) if dev.type == "cuda" else (lambda e: e.cpu_time_total)
         stages = {e.key: stage_time(e) / 3 / 1e6 for e in prof.key_averages() if e.key.startswith("argus.")}
-        print(f"  ARGUS(DepthReconstruction) end to end: {total * 1e3:.1f} ms per call (median of {args.repeat})")
+        print(f"  ARGUS(DepthReconstruction) end to end: {total * 1e3:.1f} ms per call (median of {repeat})")
         s = sum(stages.values())
         for k in ("argus.validate", "argus.reconstruct", "argus.align", "argus.render"):
             if k in stages:
@@ -129,4 +143,4 @@ def _fwd_bwd(points, colors, K, T, valid):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,7 +1,11 @@
 """Speed of the MuJoCo benchmark: renderer FPS, physics rate, demonstrations per minute.
 
-    .venv/bin/python benchmarks/sim.py                      # quick: renderer + 10 demos, no dataset
-    .venv/bin/python benchmarks/sim.py --write --episodes 100   # + the 100-demo LeRobot generation
+    .venv/bin/python benchmarks/sim.py                          # quick: renderer + 10 demos, no dataset
+    .venv/bin/python benchmarks/sim.py write=true episodes=100  # + the 100-demo LeRobot generation
+
+Options (key=value): ``episodes`` (10) demonstrations for the demos/min figures; ``frames`` (200) renders per
+renderer measurement; ``write`` (false) also time a full LeRobot dataset generation; ``workers`` (-1: auto)
+simulation workers for ``write``; ``json`` also write the results to this file.
 
 Reports wall-clock and CPU time (``process_time``, all threads of this process) so numbers from a
 shared machine can be read: wall >> CPU means other processes were competing for the cores.
@@ -9,18 +13,19 @@ shared machine can be read: wall >> CPU means other processes were competing for
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from argus.cli import parse_typed, run_tool  # noqa: E402
 from argus_bench.tabletop.dataset import GenerateConfig, generate, record_demo  # noqa: E402
 from argus_bench.tabletop.env import TabletopEnv  # noqa: E402
 
@@ -105,15 +110,25 @@ def bench_generate(task: str, size: int, n: int, workers: int) -> dict[str, floa
     }
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--episodes", type=int, default=10, help="demonstrations for the demos/min figures")
-    p.add_argument("--frames", type=int, default=200, help="renders per renderer measurement")
-    p.add_argument("--write", action="store_true", help="also time a full LeRobot dataset generation")
-    p.add_argument("--workers", type=int, default=-1, help="simulation workers for --write (-1 = auto)")
-    p.add_argument("--json", type=str, default="", help="write the results to this file too")
-    args = p.parse_args()
+OPTIONS = {"episodes": 10, "frames": 200, "write": False, "workers": -1, "json": ""}
+USAGE = "python benchmarks/sim.py [episodes=10] [frames=200] [write=false] [workers=-1] [json=<file>]"
 
+
+def parse_args(argv: list[str]) -> SimpleNamespace:
+    """``key=value`` arguments -> typed options as attributes (ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, usage=USAGE)
+    for k in ("episodes", "frames"):
+        if a[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {a[k]}")
+    return SimpleNamespace(**a)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
+def bench(args: SimpleNamespace) -> int:
+    """Measure and print the figures (see the module docstring)."""
     res: dict[str, object] = {
         "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
         "cpus": os.cpu_count(),

@@ -1,28 +1,38 @@
 """Training throughput of DP: ``preprocess=none``, ``preprocess=argus`` online, and ARGUS from the cache.
 
 All three run in this one process on the same dataset with the same head sizes, interleaved over
-``--rounds`` so that machine load affects them alike; the figure is the median samples/s of the
-timed steps (the first ``--warmup`` steps of each run are excluded). The cache is built first
+``rounds`` so that machine load affects them alike; the figure is the median samples/s of the
+timed steps (the first ``warmup`` steps of each run are excluded). The cache is built first
 (untimed). The issue's requirement: from the cache >= 0.9x plain DP.
 
-    python benchmarks/train.py [--dataset synthetic|bench] [--root DIR] [--steps 30] [--batch-size 16] \\
-        [--device cpu|cuda] [--overrides key=value ...]
+    python benchmarks/train.py [dataset=synthetic|bench] [root=DIR] [steps=30] [warmup=5] [rounds=2] \\
+        [batch_size=16] [num_workers=0] [device=auto|cpu|cuda] [threads=N] [out=results.json] [<train.py override> ...]
+
+Every other argument is passed to each run as a ``train.py`` override (policy sizes, canonical size, ...),
+e.g. ``policy.down_dims=[32,64]``; one that ``train.py`` would refuse is refused here, before any work.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import torch
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from argus.cli import parse_typed, run_tool  # noqa: E402
+
+OPTIONS = {"dataset": "synthetic", "root": str, "steps": 30, "warmup": 5, "rounds": 2, "batch_size": 16,
+           "num_workers": 0, "device": "auto", "threads": int, "out": str}
+USAGE = ("python benchmarks/train.py [dataset=synthetic|bench] [root=DIR] [steps=30] [warmup=5] [rounds=2] "
+         "[batch_size=16] [num_workers=0] [device=auto] [threads=N] [out=FILE] [<train.py override> ...]")
 
 
 def compose(overrides: list[str]):
@@ -30,6 +40,8 @@ def compose(overrides: list[str]):
     from hydra import initialize_config_dir
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
+
+    import policies  # noqa: F401 - registers the policies' config schemas that configs/policy/*.yaml extend
 
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
         cfg = _compose("train", overrides=overrides, return_hydra_config=True)
@@ -59,20 +71,35 @@ def steps_per_second(cfg, warmup: int) -> float:
     return int(cfg.batch_size) / statistics.median(dts)
 
 
+def parse_args(argv: list[str]) -> SimpleNamespace:
+    """This script's own ``key=value`` options (typed) plus ``overrides``: every other argument, for ``train.py``,
+    checked by composing its config once (ValueError, one line, on one Hydra refuses)."""
+    own = [a for a in argv if a.partition("=")[0] in OPTIONS and "=" in a]
+    overrides = [a for a in argv if a not in own]
+    args = parse_typed(own, OPTIONS, usage=USAGE)
+    for k in ("steps", "rounds", "batch_size"):
+        if args[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {args[k]}")
+    if not 0 <= args["warmup"] < args["steps"]:
+        raise ValueError(f"warmup must be in [0, steps={args['steps']}); got {args['warmup']}")
+    if overrides:
+        from hydra.errors import HydraException
+        from omegaconf.errors import OmegaConfBaseException
+
+        try:
+            compose(["experiment=smoke", f"dataset={args['dataset']}", *overrides, "output_dir=/tmp/unused"])
+        except (HydraException, OmegaConfBaseException) as e:
+            first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+            raise ValueError(f"bad train.py override among {overrides}: {first}") from None
+    return SimpleNamespace(**args, overrides=overrides)
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dataset", default="synthetic")
-    ap.add_argument("--root", default=None, help="dataset root (default: the dataset config's)")
-    ap.add_argument("--steps", type=int, default=30)
-    ap.add_argument("--warmup", type=int, default=5)
-    ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--batch-size", type=int, default=16)
-    ap.add_argument("--num-workers", type=int, default=0)
-    ap.add_argument("--device", default="auto")
-    ap.add_argument("--threads", type=int, default=None)
-    ap.add_argument("--out", default=None, help="write the results as JSON here")
-    ap.add_argument("--overrides", nargs="*", default=[], help="extra train.py overrides (policy sizes, canonical size, ...)")
-    args = ap.parse_args(argv)
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
+def bench(args: SimpleNamespace) -> int:
+    """Build the cache, then time the three runs (see the module docstring); prints the table."""
     if args.threads:
         torch.set_num_threads(args.threads)
     work = Path(tempfile.mkdtemp(prefix="argus_bench_train_"))

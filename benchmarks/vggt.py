@@ -1,18 +1,23 @@
 """Forward time and peak memory of VGGT: aggregator and each head separately, and ARGUS's backend call.
 
     python benchmarks/vggt.py                       # 1B, 2 views, 518 wide, CUDA (bf16) if present else CPU (fp32)
-    python benchmarks/vggt.py --device cpu --repeats 1
-    python benchmarks/vggt.py --weights facebook/VGGT-1B   # the real checkpoint (cached or downloadable)
-    python benchmarks/vggt.py --config ../shared/reference/vggt/tiny/config.json   # a small variant
+    python benchmarks/vggt.py device=cpu repeats=1
+    python benchmarks/vggt.py weights=facebook/VGGT-1B   # the real checkpoint (cached or downloadable)
+    python benchmarks/vggt.py config=../shared/reference/vggt/tiny/config.json   # a small variant
 
-Without ``--weights`` the model has random weights (timing does not depend on them); the output
+Options (key=value): ``device`` auto | cpu | cuda; ``views`` (2); ``width`` (518) input width after
+preprocessing (a multiple of 14); ``height_in`` (480) raw input height (width 640), crop mode; ``weights``
+checkpoint path or hub id (default: random weights); ``config`` config.json of a small variant (default: 1B);
+``repeats`` timed calls (default 10 on CUDA, 1 on CPU); ``warmup`` untimed calls first (default 3 on CUDA,
+0 on CPU); ``compile`` (false) torch.compile the aggregator; ``threads`` torch intra-op threads on CPU.
+
+Without ``weights`` the model has random weights (timing does not depend on them); the output
 says so. Peak memory: ``torch.cuda.max_memory_allocated`` on CUDA; on CPU the peak resident set
 size above the level before the stage, sampled every 2 ms from ``/proc/self/statm``.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import sys
@@ -20,11 +25,13 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from argus.cli import parse_typed, run_tool, to_device  # noqa: E402
 from argus.models.vggt import VGGT, VGGTConfig, preprocess_images  # noqa: E402
 from argus.reconstruction.vggt import VGGTReconstruction  # noqa: E402
 
@@ -83,25 +90,32 @@ def measure(fn: Callable[[], object], device: torch.device, repeats: int, warmup
     return times, float(peak)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--device", default="auto", help="auto | cpu | cuda")
-    ap.add_argument("--views", type=int, default=2)
-    ap.add_argument("--width", type=int, default=518, help="input width after preprocessing (multiple of 14)")
-    ap.add_argument("--height-in", type=int, default=480, help="raw input height (width 640), crop mode")
-    ap.add_argument("--weights", default=None, help="checkpoint path or hub id (default: random weights)")
-    ap.add_argument("--config", default=None, help="config.json of a small variant (default: 1B)")
-    ap.add_argument("--repeats", type=int, default=None, help="timed calls (default 10 on CUDA, 1 on CPU)")
-    ap.add_argument("--warmup", type=int, default=None, help="untimed calls first (default 3 on CUDA, 0 on CPU)")
-    ap.add_argument("--compile", action="store_true", help="torch.compile the aggregator")
-    ap.add_argument("--threads", type=int, default=None, help="torch intra-op threads on CPU")
-    args = ap.parse_args()
+OPTIONS = {"device": "auto", "views": 2, "width": 518, "height_in": 480, "weights": str, "config": str,
+           "repeats": int, "warmup": int, "compile": False, "threads": int}
+USAGE = ("python benchmarks/vggt.py [device=auto|cpu|cuda] [views=2] [width=518] [height_in=480] [weights=...] "
+         "[config=<config.json>] [repeats=N] [warmup=N] [compile=false] [threads=N]")
 
-    device = torch.device(
-        "cuda"
-        if args.device == "auto" and torch.cuda.is_available()
-        else ("cpu" if args.device == "auto" else args.device)
-    )
+
+def parse_args(argv: list[str]) -> SimpleNamespace:
+    """``key=value`` arguments -> typed options as attributes (``device`` a torch.device; ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, usage=USAGE)
+    for k in ("views", "width", "height_in", "repeats", "threads"):
+        if a[k] is not None and a[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {a[k]}")
+    if a["warmup"] is not None and a["warmup"] < 0:
+        raise ValueError(f"warmup must be >= 0; got {a['warmup']}")
+    if a["config"] is not None and not Path(a["config"]).is_file():
+        raise ValueError(f"config must be a VGGT config.json file; got {a['config']!r}")
+    return SimpleNamespace(**{**a, "device": to_device("device", a["device"])})
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(argv, parse_args, bench, __doc__)
+
+
+def bench(args: SimpleNamespace) -> None:
+    """Time and measure each stage (see the module docstring); prints a table."""
+    device = args.device
     repeats = args.repeats if args.repeats is not None else (10 if device.type == "cuda" else 1)
     warmup = args.warmup if args.warmup is not None else (3 if device.type == "cuda" else 0)
     if args.threads:
@@ -188,4 +202,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -11,6 +11,7 @@ defaults:
   - logger: none
   - _self_
   - experiment: null
+  - row: null                     # a study row (configs/row/): its head, preprocessing and overrides, after the recipe
 
 task_name: ${hydra:runtime.choices.policy}_${hydra:runtime.choices.preprocess}
 output_dir: ${hydra:runtime.output_dir}

@@ -41,6 +41,14 @@ def open_dataset_meta(dcfg: DictConfig):
                      int(gen.image_size), root)
             generate(GenerateConfig(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes), root=str(root),
                                     repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)), image_size=int(gen.image_size)))
+        elif gen is not None and gen.get("kind") == "metaworld":  # argus_bench.metaworld (experiment=cpu_metaworld)
+            from argus_bench.metaworld.dataset import GenerateConfig as MetaWorldConfig, generate as generate_metaworld
+
+            log.info("generating %d Meta-World %s/%s demonstrations at %d px in %s", int(gen.episodes), dcfg.task,
+                     dcfg.regime, int(gen.image_size), root)
+            generate_metaworld(MetaWorldConfig(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes),
+                                               root=str(root), repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)),
+                                               image_size=int(gen.image_size)))
         elif gen is not None and gen.get("kind", "synthetic") == "synthetic":
             from policies.synthetic import make_synthetic_dataset
 
@@ -63,7 +71,7 @@ def check_generated(dcfg: DictConfig, root: Path) -> None:
 
     gen = dcfg.get("generate")
     meta = root / "meta" / "argus_bench.json"
-    if gen is None or gen.get("kind") != "bench" or not meta.is_file():
+    if gen is None or gen.get("kind") not in ("bench", "metaworld") or not meta.is_file():
         return
     have = json.loads(meta.read_text()).get("config", {})
     want = {"task": str(dcfg.task), "regime": str(dcfg.regime), "episodes": int(gen.episodes),
@@ -136,6 +144,7 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
     action_dim = int(meta.features[ACTION]["shape"][0])
     image_size = dataset_image_size(meta.features, preprocess.cameras)
     stats = compute_stats(plain if in_memory is not False else dataset, pcfg)
+    pcfg.preprocess = OmegaConf.to_container(cfg.preprocess, resolve=True)  # the config alone rebuilds the policy
     policy = make_policy(pcfg, preprocess, state_dim, action_dim, image_size, stats)
     if device is not None:
         policy.to(device)
@@ -159,4 +168,5 @@ def rebuild_policy(signature: Mapping[str, Any]) -> nn.Module:
     """The policy a checkpoint's ``signature`` describes (weights still to be loaded)."""
     preprocess = instantiate(OmegaConf.create(signature["preprocess"]))
     pcfg = instantiate(OmegaConf.create(signature["policy"]))
+    pcfg.preprocess = dict(signature["preprocess"])
     return make_policy(pcfg, preprocess, signature["state_dim"], signature["action_dim"], tuple(signature["image_size"]))

@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from argus.cli import run
+from argus.cli import run_tool
+from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, calibration_keys
 
 log = logging.getLogger("argus.cache")
 
@@ -135,7 +136,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
     h, w = pre.canonical_size()
     drop = {"timestamp", "frame_index", "episode_index", "index", "task_index"}
     if not bool((cfg.get("cache") or {}).get("raw", True)):  # canonical view only: what stock LeRobot policies train on
-        drop |= {k for k in meta.features if k.startswith(("observation.images.", "observation.depth."))}
+        drop |= {k for k in meta.features if k.startswith((IMAGE_PREFIX, DEPTH_PREFIX))}
     feats = {k: dict(v) for k, v in meta.features.items() if k not in drop}
     for v in feats.values():
         v["shape"] = tuple(v["shape"])
@@ -164,7 +165,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
             for c in cams:
                 img = torch.from_numpy(np.ascontiguousarray(cols[image_key(c)][sl]))
                 batch[image_key(c)] = img.permute(0, 3, 1, 2).float().div(255.0)[:, None]
-                for k in (f"camera.{c}.K", f"camera.{c}.T_world_cam"):
+                for k in calibration_keys(c):
                     batch[k] = torch.from_numpy(np.asarray(cols[k][sl], dtype=np.float32))[:, None]
                 if pre.use_depth:
                     d = np.asarray(cols[depth_key(c)][sl], dtype=np.float32)
@@ -282,36 +283,53 @@ def config_dir() -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m policies.cache <train overrides> [shard=i num_shards=n] [merge=true]``."""
-    from hydra import compose, initialize_config_dir
-
-    argv = list(sys.argv[1:] if argv is None else argv)
-    own = {"shard": "0", "num_shards": "1", "merge": "false", "batch_size": "16", "device": "auto"}
-    rest = []
-    for a in argv:
-        k, _, v = a.partition("=")
-        if k in own and v:
-            own[k] = v
-        elif a in ("-h", "--help"):
-            print(__doc__)
-            return 0
-        else:
-            rest.append(a)
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
 
-    def body() -> None:
-        shard, num_shards, bs = int(own["shard"]), int(own["num_shards"]), int(own["batch_size"])
-        merge = own["merge"].lower() in ("1", "true", "yes")
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("train", overrides=rest)
-        if merge:
-            print(merge_shards(cfg, num_shards))
+    def body(a: tuple[dict[str, Any], Any]) -> None:
+        own, cfg = a
+        if own["merge"]:
+            print(merge_shards(cfg, own["num_shards"]))
         else:
-            p = build_shard(cfg, shard, num_shards, batch_size=bs, device=own["device"])
-            if num_shards == 1:
+            p = build_shard(cfg, own["shard"], own["num_shards"], batch_size=own["batch_size"], device=own["device"])
+            if own["num_shards"] == 1:
                 p = merge_shards(cfg, 1)
             print(p)
 
-    return run(body)
+    return run_tool(argv, parse_args, body, __doc__)
+
+
+CLI_OPTIONS = {"shard": 0, "num_shards": 1, "merge": False, "batch_size": 16, "device": "auto"}
+"""This entry point's own ``key=value`` options; every other argument is a ``train.py`` Hydra override."""
+
+
+def parse_args(argv: Sequence[str]) -> tuple[dict[str, Any], Any]:
+    """Split the arguments into this tool's own typed options and ``train.py``'s overrides, and compose the
+    training config from the latter (ValueError, one line, on a bad option or an override Hydra refuses)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from argus.cli import convert
+
+    own, rest = dict(CLI_OPTIONS), []
+    for a in argv:
+        k, sep, v = a.partition("=")
+        if sep and k in own:
+            own[k] = convert(k, v, CLI_OPTIONS[k])
+        else:
+            rest.append(a)
+    if own["num_shards"] < 1 or not 0 <= own["shard"] < own["num_shards"]:
+        raise ValueError(f"shard must be in [0, num_shards) and num_shards >= 1; got shard={own['shard']}, "
+                         f"num_shards={own['num_shards']}")
+    if own["batch_size"] < 1:
+        raise ValueError(f"batch_size must be >= 1; got {own['batch_size']}")
+    try:
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+            cfg = compose("train", overrides=rest)
+    except (HydraException, OmegaConfBaseException) as e:
+        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+        raise ValueError(f"bad train.py override among {rest}: {first}") from None
+    return own, cfg
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""Policy checkpoints: atomic writes, format and config checks, weights, RNG state.
+"""Policy checkpoints: format and config checks, weights; the writer, reader and RNG state are
+:mod:`training.engine`'s (shared with the VGGT trainer), re-exported here.
 
 A checkpoint is one ``torch.save`` dict (``format`` = :data:`CHECKPOINT_FORMAT`) with the model,
 optimizer, scheduler and EMA states, the data position, every RNG the loop uses and the
@@ -8,16 +9,16 @@ written to a temporary sibling, fsync'ed and renamed, so a crash never leaves a 
 
 from __future__ import annotations
 
-import random
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from torch import nn
 
 from argus.io import atomic_torch_save, atomic_write_text, json_hash  # noqa: F401 - writers re-exported: one implementation
+from training import engine
+from training.engine import rng_state, set_rng_state  # noqa: F401 - re-exported: the one implementation
 
 __all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature",
            "code_version", "config_hash", "load_checkpoint", "load_weights", "policy_state_dict", "reconstruction_identity",
@@ -26,24 +27,9 @@ __all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check
 CHECKPOINT_FORMAT = "argus-policy-checkpoint/1"
 
 
-def rng_state() -> dict[str, Any]:
-    st = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
-    if torch.cuda.is_available():
-        st["cuda"] = torch.cuda.get_rng_state_all()
-    return st
-
-
-def set_rng_state(st: Mapping[str, Any]) -> None:
-    torch.set_rng_state(st["torch"])
-    np.random.set_state(st["numpy"])
-    random.setstate(st["python"])
-    if "cuda" in st and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(st["cuda"])
-
-
 # Where a run writes or how fast it goes, not what it learns: left out of config_hash.
 _VOLATILE = ("paths", "output_dir", "progress", "resume", "checkpoint_path", "logger", "num_workers", "device",
-             "torch_threads", "dist_timeout_min", "save_freq", "keep_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "value_checks")
+             "torch_threads", "dist_timeout_min", "save_freq", "keep_freq", "log_freq", "eval_freq", "env", "final_eval", "debug", "method", "row", "value_checks")
 
 
 def config_hash(config: Mapping[str, Any]) -> str:
@@ -87,9 +73,28 @@ def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [f"{prefix}: {a!r} vs {b!r}"]
 
 
+def _with_policy_defaults(signature: Mapping[str, Any]) -> dict[str, Any]:
+    """The signature with its ``policy`` node completed by the head config's dataclass defaults: a run started
+    when the YAML restated fewer defaults has the same head as one whose node lists them all."""
+    out = dict(signature)
+    node = out.get("policy")
+    if isinstance(node, Mapping) and isinstance(node.get("_target_"), str):
+        from hydra.utils import get_class
+
+        from policies.base import hydra_node
+
+        try:
+            defaults = hydra_node(get_class(node["_target_"]))
+        except Exception:  # noqa: BLE001 - an unknown target compares as it is
+            defaults = {}
+        out["policy"] = {**defaults, **node}
+    return out
+
+
 def check_signature(stored: Mapping[str, Any], current: Mapping[str, Any], path: str | Path) -> None:
-    """ValueError listing what differs between a checkpoint's config and the current one."""
-    diffs = _diff(stored, current)
+    """ValueError listing what differs between a checkpoint's config and the current one (policy fields left at
+    their defaults compare equal to the defaults spelled out)."""
+    diffs = _diff(_with_policy_defaults(stored), _with_policy_defaults(current))
     if diffs:
         shown = "; ".join(diffs[:6]) + (f"; ... ({len(diffs) - 6} more)" if len(diffs) > 6 else "")
         raise ValueError(f"checkpoint {path} was trained with another config (checkpoint vs now): {shown}. "
@@ -98,16 +103,7 @@ def check_signature(stored: Mapping[str, Any], current: Mapping[str, Any], path:
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     """Read and sanity-check a checkpoint file (ValueError with the reason if it is not one of ours)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"checkpoint must be an existing file; got {str(path)!r}")
-    try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=False)
-    except Exception as e:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
-        raise ValueError(f"checkpoint {path} could not be read ({type(e).__name__}: {e})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint {path} is not an ARGUS policy checkpoint (expected format {CHECKPOINT_FORMAT!r})")
-    return ckpt
+    return engine.load_checkpoint(path, CHECKPOINT_FORMAT, "an ARGUS policy checkpoint", map_location)
 
 
 def frozen_prefixes(policy: nn.Module) -> list[str]:

@@ -13,24 +13,9 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-STATE = "observation.state"
-ACTION = "action"
-
-
-def image_key(cam: str) -> str:
-    return f"observation.images.{cam}"
-
-
-def depth_key(cam: str) -> str:
-    return f"observation.depth.{cam}"
-
-
-def K_key(cam: str) -> str:
-    return f"camera.{cam}.K"
-
-
-def T_key(cam: str) -> str:
-    return f"camera.{cam}.T_world_cam"
+from argus.schema import (  # noqa: F401 - the keys re-exported for the heads: one schema (argus.schema)
+    ACTION, CAMERA_PREFIX, DEPTH_PREFIX, IMAGE_PREFIX, STATE, K_key, T_key, depth_key, image_key,
+)
 
 
 def _shape(x: Tensor) -> str:
@@ -162,18 +147,20 @@ def obs_to_batch(obs: Mapping[str, object], device: torch.device) -> dict[str, T
     for k, v in obs.items():
         if k.endswith("_is_pad") or isinstance(v, str) or (isinstance(v, (list, tuple)) and v and isinstance(v[0], str)):
             continue
+        if k != STATE and not k.startswith((IMAGE_PREFIX, CAMERA_PREFIX, DEPTH_PREFIX)):  # e.g. a LeRobot batch's info / reward
+            continue
         t = torch.as_tensor(np.asarray(v)) if not isinstance(v, Tensor) else v
-        if k.startswith("observation.images."):
+        if k.startswith(IMAGE_PREFIX):
             t = to_float_image(t, k)
             if t.ndim == 3:
                 t = t[None]
-        elif k.startswith("camera."):
+        elif k.startswith(CAMERA_PREFIX):
             n = 16 if k.endswith("T_world_cam") else 9
             if t.numel() == n:
                 t = t.reshape(1, n)
             else:
                 t = t.reshape(-1, n)
-        elif k.startswith("observation.depth."):
+        elif k.startswith(DEPTH_PREFIX):
             if t.ndim == 2:  # [H, W]
                 t = t[None]
             elif t.ndim == 4 and t.shape[1] == 1:  # [B, 1, H, W] (LeRobot depth maps)

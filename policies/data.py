@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, is_depth_key
+
 
 def episode_bounds(ep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame ``[start, end)`` of its episode, for an ``episode_index`` column whose episodes are
@@ -33,7 +35,7 @@ def can_load_in_memory(dataset: Any, keys: Sequence[str], max_bytes: float = 4e9
     for k in keys:
         ft = dataset.meta.features[k]
         n = int(np.prod(ft["shape"]))
-        rgb = ft["dtype"] in ("image", "video") and not k.startswith("observation.depth.")
+        rgb = ft["dtype"] in ("image", "video") and not is_depth_key(k)
         total += n * (1 if rgb else 4)
     return total * dataset.num_frames <= max_bytes
 
@@ -58,7 +60,7 @@ class InMemoryFrames(torch.utils.data.Dataset):
 
         cols = read_frames(dataset, self.keys + ["episode_index", "index"])  # video streams decoded once
         self.image_keys = [k for k in self.keys if dataset.meta.features[k]["dtype"] in ("image", "video")
-                           and k.startswith("observation.images.")]
+                           and k.startswith(IMAGE_PREFIX)]
         self.data: dict[str, torch.Tensor] = {k: torch.from_numpy(np.ascontiguousarray(cols[k])) for k in self.keys}
         ep = np.asarray(cols["episode_index"])
         self.index = torch.from_numpy(np.asarray(cols["index"]))
@@ -96,7 +98,7 @@ def precompute_views(frames: InMemoryFrames, preprocess: Any, batch_size: int = 
 
     from policies.preprocess import PRECOMPUTED_VIEWS
 
-    raw = [k for k in frames.keys if k.startswith(("observation.images.", "observation.depth."))]
+    raw = [k for k in frames.keys if k.startswith((IMAGE_PREFIX, DEPTH_PREFIX))]
     n = len(frames)
     views = None
     preprocess.eval()

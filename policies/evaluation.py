@@ -85,18 +85,35 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         seed=int(env_cfg["seed"]), image_size=int(env_cfg.get("image_size") or image_size),
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
-        num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), **(meta or {})},
+        num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), **portable_meta(meta or {}, out_dir)},
     )
+
+
+def portable_meta(meta: Mapping[str, Any], out_dir: str | Path | None) -> dict[str, Any]:
+    """``meta`` with its paths (``checkpoint``, ``policy_path``, ``train_dataset.root``) as results files record
+    them (:func:`argus_bench.evaluate.portable_path`: relative to the repository, else to the run folder
+    ``out_dir/..``; never absolute)."""
+    from argus_bench.evaluate import portable_path
+
+    run_dir = Path(out_dir).parent if out_dir is not None else None
+    m = dict(meta)
+    for k in ("checkpoint", "policy_path"):
+        if m.get(k):
+            m[k] = portable_path(m[k], run_dir)
+    ds = m.get("train_dataset")
+    if isinstance(ds, Mapping) and ds.get("root"):
+        m["train_dataset"] = {**ds, "root": portable_path(ds["root"], run_dir)}
+    return m
 
 
 def evaluate_expert(cfg: Mapping[str, Any]):
     """``eval.py expert=true``: the scripted expert through the same batched loop and table."""
-    from argus_bench.tabletop.env import TabletopEnv
+    from argus_bench import make_env  # the task's benchmark: the tabletop or Meta-World
     from argus_bench.evaluate import MAX_ENVS, ExpertPolicy
 
     env_cfg = cfg["env"]
     n = int(env_cfg.get("num_envs") or min(MAX_ENVS, len(env_cfg["regions"]) * int(env_cfg["episodes_per_region"])))
-    envs = [TabletopEnv(str(env_cfg["task"]), image_size=int(env_cfg.get("image_size") or 128)) for _ in range(n)]
+    envs = [make_env(str(env_cfg["task"]), image_size=int(env_cfg.get("image_size") or 128)) for _ in range(n)]
     try:
         from argus_bench.evaluate import evaluate_policy
 
@@ -114,32 +131,41 @@ def evaluate_expert(cfg: Mapping[str, Any]):
 class LeRobotPolicy:
     """A LeRobot ``PreTrainedPolicy`` with its pre/post-processors, as ``evaluate_policy`` calls a policy.
 
-    Benchmark observations are already LeRobot batches; depth maps are converted to the unit the
-    policy was trained with (``config.depth_unit``, LeRobot's default "mm"), and for ``argus_diffusion``
-    the pre-processor keeps the per-episode ``camera.*`` calibration (LeRobot's reloaded pipeline drops it).
+    Loads the project's own heads (``argus_dp`` / ``argus_dda``: train.py's ``<run>/pretrained_model`` or
+    lerobot-train's) and any other LeRobot policy. Benchmark observations are already LeRobot batches;
+    depth maps are converted to the unit the policy's pipeline expects (``config.depth_unit``, LeRobot's
+    default "mm"), and the pre-processor keeps the per-episode ``camera.*`` calibration
+    (:func:`policies.processor.load_pre_post_processors`). The project's heads draw each episode's noise
+    from its own seed (``reset(seeds)``), as for checkpoints; other policies from the global RNG.
     """
 
     def __init__(self, path: str | Path, device: str | torch.device = "cpu") -> None:
         from lerobot.configs.policies import PreTrainedConfig
-        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+        from lerobot.policies.factory import get_policy_class
         from lerobot.utils.import_utils import register_third_party_plugins
 
-        register_third_party_plugins()  # lerobot_policy_* distributions (e.g. argus_diffusion)
+        from policies.base import ArgusPolicyMixin
+        from policies.processor import load_pre_post_processors
+
+        register_third_party_plugins()  # lerobot_policy_* distributions (lerobot_policy_argus: argus_dp, argus_dda)
         path = Path(path)
         if not (path / "config.json").is_file():
             raise ValueError(f"policy_path must be a LeRobot pretrained_model directory (config.json, model.safetensors); got {str(path)!r}")
         cfg = PreTrainedConfig.from_pretrained(path)
         cfg.device = str(device)
         self.policy = get_policy_class(cfg.type).from_pretrained(path, config=cfg).eval()
-        self.pre, self.post = make_pre_post_processors(cfg, pretrained_path=str(path))
-        if cfg.type == "argus_diffusion":
-            from lerobot_policy_argus.processor_argus_diffusion import batch_to_transition_with_calibration
-
-            self.pre.to_transition = batch_to_transition_with_calibration
-        self.depth_scale = 1000.0 if getattr(cfg, "depth_unit", "mm") == "mm" else 1.0
+        self.native = isinstance(self.policy, ArgusPolicyMixin)
+        overrides: dict[str, Any] = {"device_processor": {"device": str(device)}}
+        if self.native:  # the benchmark's depth is in metres already: no round trip through mm
+            overrides["argus_depth_to_metres"] = {"depth_unit": "m"}
+        self.pre, self.post = load_pre_post_processors(cfg, path, preprocessor_overrides=overrides)
+        self.depth_scale = 1000.0 if not self.native and getattr(cfg, "depth_unit", "mm") == "mm" else 1.0
         self.config = cfg
 
     def reset(self, seeds: list[int] | None = None) -> None:
+        if self.native:
+            self.policy.reset(seeds)
+            return
         self.policy.reset()
         if seeds is not None:  # LeRobot policies sample from the global RNG: seed it from the wave's episodes
             torch.manual_seed(int(np.random.SeedSequence([int(x) for x in seeds]).generate_state(1)[0]))
@@ -179,12 +205,15 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     device = resolve_device(str(cfg["device"]))
     policy, ckpt = load_policy(cfg["checkpoint"], device, bool(cfg["use_ema"]))
     sig = ckpt["signature"]
-    if sig["action_dim"] != 5 or sig["state_dim"] != 5:
+    train_cfg = ckpt.get("config", {})
+    cfg = {**cfg, "env": checkpoint_env(cfg["env"], train_cfg)}
+    want = benchmark_dims(str(cfg["env"]["task"]))
+    if (sig["state_dim"], sig["action_dim"]) != want:
         raise ValueError(
             f"checkpoint {cfg['checkpoint']} has state/action dims {sig['state_dim']}/{sig['action_dim']}; the benchmark "
-            "uses 5/5 (x, y, z, yaw, gripper): train it on a benchmark dataset (dataset=bench)"
+            f"of {cfg['env']['task']!r} uses {want[0]}/{want[1]}: train it on that benchmark's dataset (dataset=bench / "
+            "dataset=metaworld)"
         )
-    train_cfg = ckpt.get("config", {})
     method = cfg.get("method") or train_cfg.get("task_name") or "policy"
     log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
     meta = {"checkpoint": str(cfg["checkpoint"]), "step": int(ckpt["step"]), "train_seconds": ckpt.get("train_seconds"),
@@ -197,6 +226,32 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
             "eval_seed": int(cfg["env"]["seed"])}
     return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
                          bool(cfg.get("progress", True)), meta)
+
+
+def checkpoint_env(env_cfg: Mapping[str, Any], train_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The env config a checkpoint is evaluated in: ``env_cfg``, on the checkpoint's training task when
+    ``env.task`` names another benchmark's task (eval.py's default env is the tabletop's), so that
+    ``eval.py checkpoint=<a Meta-World run>`` evaluates on Meta-World."""
+    from argus_bench import BENCHMARK_TASKS, benchmark_of
+
+    env = dict(env_cfg)
+    train_task = str((train_cfg.get("dataset") or {}).get("task") or "")
+    known = {t for tasks in BENCHMARK_TASKS.values() for t in tasks}
+    if train_task in known and str(env["task"]) in known and benchmark_of(train_task) != benchmark_of(str(env["task"])):
+        log.info("env.task %s is not on the checkpoint's benchmark: evaluating on its training task %s", env["task"], train_task)
+        env["task"] = train_task
+    return env
+
+
+def benchmark_dims(task: str) -> tuple[int, int]:
+    """(state, action) dimensions of a benchmark task's env (tabletop 5/5, Meta-World 4/4)."""
+    from argus_bench import benchmark_of
+
+    if benchmark_of(task) == "metaworld":
+        from argus_bench.metaworld.env import ACTION_NAMES, STATE_NAMES
+    else:
+        from argus_bench.tabletop.env import ACTION_NAMES, STATE_NAMES
+    return len(STATE_NAMES), len(ACTION_NAMES)
 
 
 def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):

@@ -81,7 +81,10 @@ def dataset_image_size(features: Mapping[str, Mapping[str, Any]], cameras: list[
 
 def make_policy(config: Any, preprocess: Preprocess, state_dim: int, action_dim: int, image_size: tuple[int, int],
                 stats: Mapping[str, Mapping[str, object]] | None = None) -> nn.Module:
-    """Head for ``config`` (a :class:`~policies.dp.DPConfig` or :class:`~policies.dda.DDAConfig`)."""
+    """Head for ``config`` (a :class:`~policies.dp.DPConfig` or :class:`~policies.dda.DDAConfig`) from parts already
+    built: a LeRobot policy (``argus_dp`` / ``argus_dda``) whose config then records the dims (set
+    ``config.preprocess`` to the preprocessing's Hydra node, as :func:`policies.build.build` does, for it to be
+    rebuilt from the config alone). ``DiffusionPolicyHead(config)`` builds everything from a complete config."""
     name = getattr(config, "name", None)
     if name == "dp":
         from policies.dp import DiffusionPolicyHead

@@ -25,7 +25,8 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import Tensor, nn
 
-from policies.common import K_key, T_key, depth_key, gather_views, image_key
+from argus.schema import CAMERA_PREFIX, IMAGE_PREFIX, calibration_keys, depth_key, image_key, is_calibration_key, is_depth_key
+from policies.common import gather_views
 
 PRECOMPUTED_VIEWS = "observation.images.argus_precomputed"
 """Batch key of canonical views ``[B, T, C, h, w]`` rendered once per frame before training: the layer
@@ -58,7 +59,7 @@ class Preprocess(nn.Module):
         """Dataset feature keys this preprocessing needs."""
         keys = [image_key(c) for c in self.cameras]
         if self.requires_calibration:
-            keys += [k for c in self.cameras for k in (K_key(c), T_key(c))]
+            keys += [k for c in self.cameras for k in calibration_keys(c)]
         if self.requires_depth:
             keys += [depth_key(c) for c in self.cameras]
         return keys
@@ -68,13 +69,13 @@ class Preprocess(nn.Module):
         missing = [k for k in self.required_features() if k not in features]
         if missing:
             what = []
-            if any(k.startswith("camera.") for k in missing):
+            if any(is_calibration_key(k) for k in missing):
                 what.append("per-frame camera calibration (camera.<cam>.K (9,), camera.<cam>.T_world_cam (16,))")
-            if any(k.startswith("observation.depth.") for k in missing):
+            if any(is_depth_key(k) for k in missing):
                 what.append("depth (observation.depth.<cam>, metres)")
-            if any(k.startswith("observation.images.") for k in missing):
+            if any(k.startswith(IMAGE_PREFIX) for k in missing):
                 what.append("camera images")
-            have = sorted(k for k in features if k.startswith(("observation.", "camera.")))
+            have = sorted(k for k in features if k.startswith(("observation.", CAMERA_PREFIX)))
             raise ValueError(
                 f"preprocess={self.name} needs {' and '.join(what)} for cameras {self.cameras}; "
                 f"{dataset} lacks {missing}. It has {have}. "

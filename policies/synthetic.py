@@ -4,22 +4,24 @@ The scene is a textured table plane (z = 0, world = robot base frame) with a red
 green end-effector marker. Each episode moves the end effector from a random start towards the
 target; the action is the next end-effector target (xyz in the world frame) plus a gripper value
 that closes near the target. Two (or more) pinhole cameras look at the table; images, z-depth and
-per-frame calibration are written with the MuJoCo benchmark's schema
-(:func:`argus_bench.tabletop.dataset.camera_features`: ``observation.images.<cam>``, depth maps
-``observation.depth.<cam>`` in metres, ``camera.<cam>.T_world_cam`` (16,), ``camera.<cam>.K`` (9,)),
-so every preprocessing path runs on the format real runs use, without the simulator.
+per-frame calibration are written with the project's one schema (:mod:`argus.schema`:
+``observation.images.<cam>``, depth maps ``observation.depth.<cam>`` in metres, ``camera.<cam>.T_world_cam``
+(16,), ``camera.<cam>.K`` (9,)), so every preprocessing path runs on the format real runs use, without the
+simulator (nothing here imports MuJoCo).
 """
 
 from __future__ import annotations
 
-import math
+import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch import Tensor
 
-from argus.geometry import intrinsics_from_fov, look_at, pixel_rays
+from argus.schema import ACTION, STATE, K_key, T_key, camera_features, depth_key, image_key, vector_features
+
+from argus.cli import parse_typed, run_tool
+from argus.geometry import intrinsics_from_fov, look_at, pixel_rays, spherical_direction
 
 __all__ = ["render_plane_scene", "make_synthetic_dataset", "synthetic_camera"]
 
@@ -30,11 +32,11 @@ def synthetic_camera(
 ) -> tuple[Tensor, Tensor]:
     """Pinhole camera on a sphere around the table centre (``fov_deg`` vertical, as everywhere).
 
-    Returns ``K [3, 3]`` for ``image_size`` and ``T_world_cam [4, 4]`` (OpenCV axes).
+    Azimuth / elevation as :func:`argus.geometry.spherical_direction` (azimuth from +x, counter-clockwise
+    from above). Returns ``K [3, 3]`` for ``image_size`` and ``T_world_cam [4, 4]`` (OpenCV axes).
     """
     h, w = image_size
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    eye = torch.tensor([radius * math.cos(el) * math.cos(az), radius * math.cos(el) * math.sin(az), radius * math.sin(el)])
+    eye = (radius * spherical_direction(float(azimuth_deg), float(elevation_deg))).float()
     T = look_at(eye, torch.zeros(3), torch.tensor([0.0, 0.0, 1.0]))
     return intrinsics_from_fov(fov_deg, (h, w)), T
 
@@ -80,15 +82,10 @@ def make_synthetic_dataset(
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from argus_bench.tabletop.dataset import camera_features, load_dataset
-
     if regime not in ("fixed", "diverse"):
         raise ValueError(f"regime must be 'fixed' or 'diverse'; got {regime!r}")
     g = torch.Generator().manual_seed(seed)
-    feats = {
-        "observation.state": {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
-        "action": {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]},
-    }
+    feats = vector_features(["x", "y", "z", "gripper"], ["x", "y", "z", "gripper"])
     feats.update(camera_features(list(cameras), image_size, depth=depth, calibration=calibration))
     ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=feats, root=root, use_videos=False)
     base_az = [-60.0 + 120.0 * i / max(1, len(cameras) - 1) for i in range(len(cameras))] if len(cameras) > 1 else [0.0]
@@ -106,34 +103,50 @@ def make_synthetic_dataset(
             dist = float((goal - ee).norm())
             grip = 1.0 if dist < 0.05 else 0.0
             frame: dict = {
-                "observation.state": torch.cat([ee, torch.tensor([grip])]).float().numpy(),
-                "action": torch.cat([nxt, torch.tensor([1.0 if float((goal - nxt).norm()) < 0.05 else 0.0])]).float().numpy(),
+                STATE: torch.cat([ee, torch.tensor([grip])]).float().numpy(),
+                ACTION: torch.cat([nxt, torch.tensor([1.0 if float((goal - nxt).norm()) < 0.05 else 0.0])]).float().numpy(),
                 "task": "reach the red disc",
             }
             for cam, (K, T) in zip(cameras, cams):
                 img, dep = render_plane_scene(K, T, image_size, target, ee[:2])
-                frame[f"observation.images.{cam}"] = (img.permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+                frame[image_key(cam)] = (img.permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
                 if depth:
-                    frame[f"observation.depth.{cam}"] = dep.float().numpy()[..., None]  # [H, W, 1] depth map
+                    frame[depth_key(cam)] = dep.float().numpy()[..., None]  # [H, W, 1] depth map
                 if calibration:
-                    frame[f"camera.{cam}.T_world_cam"] = T.reshape(16).float().numpy()
-                    frame[f"camera.{cam}.K"] = K.reshape(9).float().numpy()
+                    frame[T_key(cam)] = T.reshape(16).float().numpy()
+                    frame[K_key(cam)] = K.reshape(9).float().numpy()
             ds.add_frame(frame)
             ee = nxt
         ds.save_episode()
     ds.finalize()
-    return load_dataset(root, repo_id)
+    return LeRobotDataset(repo_id, root=root, depth_output_unit="m")  # every reader opens depth in metres
 
 
-if __name__ == "__main__":  # pragma: no cover - CLI convenience
-    import argparse
+USAGE = ("python -m policies.synthetic root=<new dir> [episodes=8] [steps=24] [size=32] [regime=fixed|diverse] "
+         "[seed=0] [repo_id=argus/synthetic]")
+OPTIONS = {"root": str, "episodes": 8, "steps": 24, "size": 32, "regime": "fixed", "seed": 0, "repo_id": "argus/synthetic"}
 
-    ap = argparse.ArgumentParser(description="Write a tiny synthetic ARGUS dataset")
-    ap.add_argument("root")
-    ap.add_argument("--episodes", type=int, default=8)
-    ap.add_argument("--steps", type=int, default=24)
-    ap.add_argument("--size", type=int, default=32)
-    ap.add_argument("--regime", default="fixed")
-    args = ap.parse_args()
-    make_synthetic_dataset(args.root, args.episodes, args.steps, (args.size, args.size), regime=args.regime)
-    np.set_printoptions(precision=3)
+
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments -> typed options (ValueError on a bad one)."""
+    a = parse_typed(argv, OPTIONS, required=("root",), usage=USAGE)
+    for k in ("episodes", "steps", "size"):
+        if a[k] < 1:
+            raise ValueError(f"{k} must be >= 1; got {a[k]}")
+    if a["regime"] not in ("fixed", "diverse"):
+        raise ValueError(f"regime must be 'fixed' or 'diverse'; got {a['regime']!r}")
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m policies.synthetic root=<dir> ...``: write a tiny synthetic ARGUS dataset."""
+    def body(a: dict) -> None:
+        ds = make_synthetic_dataset(a["root"], a["episodes"], a["steps"], (a["size"], a["size"]), regime=a["regime"],
+                                    seed=a["seed"], repo_id=a["repo_id"])
+        print(f"wrote {ds.num_episodes} episodes ({ds.num_frames} frames) to {a['root']}")
+
+    return run_tool(argv, parse_args, body, USAGE)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

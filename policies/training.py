@@ -4,7 +4,8 @@ Exact resume: a checkpoint holds model, optimizer, LR scheduler, EMA, the positi
 order (epoch, batch) and every RNG the loop uses (torch CPU/CUDA, numpy, python). The data order
 is a pure function of (seed, epoch) and the DataLoader draws worker seeds from its own generator,
 so a run resumed from step k replays steps k+1.. exactly as the uninterrupted run did.
-Checkpoints are written atomically (temporary file + ``os.replace``).
+Checkpoints are written atomically (temporary file + ``os.replace``). The schedule, EMA, RNG capture, checkpoint
+payload and metrics log are :mod:`training.engine`'s, shared with the VGGT trainer.
 
 Multi-GPU / multi-process: launch the same script with ``torchrun`` (``WORLD_SIZE>1`` in the
 environment), e.g. ``torchrun --standalone --nproc_per_node=4 train.py <overrides>``. Each process
@@ -24,15 +25,11 @@ search is on for DDA heads and off otherwise; ``+ddp.find_unused_parameters=true
 
 from __future__ import annotations
 
-import json
 import logging
-import os
-import random
 import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
@@ -40,10 +37,12 @@ from torch import nn
 from policies.build import _instantiate, build
 from policies.checkpoint import (
     CHECKPOINT_FORMAT, atomic_torch_save, check_signature, code_version, config_hash, load_checkpoint, load_weights,
-    policy_state_dict, rng_state, set_rng_state,
+    policy_state_dict, rng_state,
 )
 from policies.distributed import Dist, EpochSampler, available_cores, init_distributed
+from policies.export import export_pretrained
 from policies.factory import batch_to_device
+from training.engine import EMA, MetricsLog, lr_schedule, restore_training_state, seed_everything, training_state
 
 log = logging.getLogger("argus.train")
 
@@ -71,25 +70,8 @@ def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: floa
     return msg
 
 
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
-
-
-def _truncate_metrics(path: Path, step: int) -> None:
-    if not path.exists():
-        return
-    keep = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln).get("step", 0) <= step]
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("".join(ln + "\n" for ln in keep))
-    os.replace(tmp, path)
-
-
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Run (or resume) training as configured; returns ``{"losses", "output_dir", "checkpoint", ...}``."""
-    from diffusers.optimization import get_scheduler
-    from diffusers.training_utils import EMAModel
     from tqdm.auto import tqdm
 
     steps = int(cfg.steps)
@@ -99,12 +81,12 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         raise ValueError("final_eval.enabled=true needs a benchmark to evaluate in (env=bench, dataset=bench); got env=none")
     dist, device = init_distributed(str(cfg.device), float(cfg.get("dist_timeout_min") or 120))
     try:
-        return _train(cfg, dist, device, steps, get_scheduler, EMAModel, tqdm)
+        return _train(cfg, dist, device, steps, tqdm)
     finally:
         dist.close()
 
 
-def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_scheduler, EMAModel, tqdm) -> dict[str, Any]:
+def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) -> dict[str, Any]:
     if dist.enabled:  # every rank uses rank 0's output_dir (each Hydra process resolves its own)
         from omegaconf import open_dict
 
@@ -143,13 +125,13 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
     params = [p for p in policy.parameters() if p.requires_grad]
     o = cfg.optim
     optimizer = torch.optim.AdamW(params, lr=float(o.lr), betas=tuple(o.betas), eps=float(o.eps), weight_decay=float(o.weight_decay))
-    scheduler = get_scheduler(str(o.scheduler), optimizer=optimizer, num_warmup_steps=int(o.warmup_steps), num_training_steps=steps)
-    ema = EMAModel(params, decay=float(cfg.ema.decay), use_ema_warmup=True, power=float(cfg.ema.power)) if cfg.ema.enabled else None
+    scheduler = lr_schedule(optimizer, str(o.scheduler), int(o.warmup_steps), steps)  # diffusers get_scheduler's values
+    ema = EMA(params, decay=float(cfg.ema.decay), use_ema_warmup=True, power=float(cfg.ema.power)) if cfg.ema.enabled else None
 
     step, epoch, batch_in_epoch, run_id, train_seconds = 0, 0, 0, None, 0.0
-    metrics_path = out_dir / "metrics.jsonl"
+    metrics = MetricsLog(out_dir / "metrics.jsonl", active=dist.main)
     record = bool(cfg.get("debug", {}).get("record_sample_indices", False))  # +debug.record_sample_indices=true
-    samples_path = out_dir / "sample_indices.jsonl"  # per step, every rank's dataset indices (tests of sharding)
+    indices = MetricsLog(out_dir / "sample_indices.jsonl", active=dist.main)  # per step, every rank's dataset indices
     resume_from = cfg.get("checkpoint_path") or (last if cfg.resume and last.exists() else None)
     if cfg.resume and resume_from is None:
         log.warning("resume=true but %s does not exist; starting from scratch", last)
@@ -157,26 +139,16 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
         ckpt = load_checkpoint(resume_from, map_location="cpu")
         check_signature(ckpt["signature"], signature, resume_from)
         load_weights(policy, ckpt["model"], resume_from)
-        optimizer.load_state_dict(ckpt["optimizer"])
-        scheduler.load_state_dict(ckpt["scheduler"])
-        if ema is not None and ckpt.get("ema") is not None:
-            ema.load_state_dict(ckpt["ema"])
-            ema.to(device)
         ck_world = int(ckpt.get("world_size", 1))
         if ck_world != dist.world_size:
             raise ValueError(f"checkpoint {resume_from} was trained with WORLD_SIZE={ck_world}; resuming it exactly needs "
                              f"the same number of processes (now {dist.world_size})")
-        step, epoch, batch_in_epoch, run_id = ckpt["step"], ckpt["epoch"], ckpt["batch_in_epoch"], ckpt.get("run_id")
-        train_seconds = float(ckpt.get("train_seconds", 0.0))
-        set_rng_state(ckpt["rng_per_rank"][dist.rank] if dist.enabled else ckpt["rng"])
-        if dist.main:
-            _truncate_metrics(metrics_path, step)
-            _truncate_metrics(samples_path, step)
+        step, epoch, batch_in_epoch = restore_training_state(  # optimizer, scheduler, EMA (shadows stay on device), RNG
+            ckpt, optimizer, scheduler, ema, rng=ckpt["rng_per_rank"][dist.rank] if dist.enabled else ckpt["rng"])
+        run_id, train_seconds = ckpt.get("run_id"), float(ckpt.get("train_seconds", 0.0))
         log.info("resumed from %s at step %d", resume_from, step)
-    elif dist.main:
-        for path in (metrics_path, samples_path):
-            if path.exists():
-                path.unlink()
+    for f in (metrics, indices):  # a fresh run starts them anew; a resumed one drops lines past its checkpoint
+        f.reset(step if resume_from is not None else None)
     if dist.enabled:
         if resume_from is None:  # per-rank noise/timestep draws (a resumed run restored each rank's RNG above)
             seed_everything(int(cfg.seed) + 7919 * dist.rank)
@@ -216,9 +188,9 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
         rngs = dist.all_gather(rng_state()) if dist.enabled else None  # a collective: every rank calls save()
         if dist.main:
             ck = {
-                "format": CHECKPOINT_FORMAT, "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
-                "model": policy_state_dict(policy), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-                "ema": ema.state_dict() if ema is not None else None, "rng": rng_state(), "signature": signature,
+                "format": CHECKPOINT_FORMAT,
+                **training_state(step, epoch, batch_in_epoch, policy_state_dict(policy), optimizer, scheduler, ema),
+                "signature": signature,
                 "config": OmegaConf.to_container(cfg, resolve=True), "run_id": getattr(logger, "run_id", None),
                 "train_seconds": train_seconds + time.perf_counter() - t0,  # wall time in the loop, over resumes
                 "commit": commit, "config_hash": config_hash(OmegaConf.to_container(cfg, resolve=True)),
@@ -227,6 +199,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             if dist.enabled:
                 ck.update(world_size=dist.world_size, rng_per_rank=rngs)
             atomic_torch_save(ck, path)
+            export_pretrained(policy, out_dir / "pretrained_model", ema, params)  # LeRobot's format (EMA weights)
             if keep is not None:  # for evaluation only (learning curves): no optimizer / scheduler / RNG state
                 atomic_torch_save({k: v for k, v in ck.items() if k not in ("optimizer", "scheduler", "rng", "rng_per_rank")}, keep)
         dist.barrier()
@@ -238,7 +211,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
     interrupt = cfg.get("debug", {}).get("interrupt_after_step")
     t0, samples, start_step = time.perf_counter(), 0, step
     pbar = tqdm(total=steps, initial=step, disable=not (cfg.progress and dist.main), desc="train", dynamic_ncols=True)
-    with open(metrics_path, "a") if dist.main else open(os.devnull, "w") as mf:
+    with metrics:
         while step < steps:
             try:
                 batch = next(it)
@@ -247,9 +220,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
                 batch = next(it)
             if record:
                 idx = dist.all_gather(batch["index"].tolist())
-                if dist.main:
-                    with open(samples_path, "a") as sf:
-                        sf.write(json.dumps({"step": step + 1, "epoch": epoch, "indices": idx}) + "\n")
+                indices.write({"step": step + 1, "epoch": epoch, "indices": idx})
             batch = batch_to_device(batch, device)
             loss, info = model(batch)
             loss_all = dist.mean(loss)  # what is logged; the same on every rank, so all ranks stop together
@@ -271,8 +242,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, get_sc
             if gnorm is not None:
                 rec["grad_norm"] = float(gnorm)
             losses.append(rec["loss"])
-            mf.write(json.dumps(rec) + "\n")
-            mf.flush()
+            metrics.write(rec)
             pbar.update(1)
             if step % int(cfg.log_freq) == 0 or step == steps:
                 sps = samples / max(time.perf_counter() - t0, 1e-9)

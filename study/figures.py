@@ -1,16 +1,18 @@
 """The protocol at a glance: the five camera regions seen from above and sample views of each.
 
-python -m study.figures [out=docs/bench_regions.png] [task=pick_place] [seed=0]
+    python -m study figures [out=docs/bench_regions.png] [task=pick_place] [seed=0]
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from argus.cli import parse_kv, run_tool, to_int
 from argus_bench.tabletop.cameras import BAND, FIXED_POSES, REGIONS, CameraPose
 from argus_bench.tabletop.env import TabletopEnv
 from argus_bench.tabletop.scene import WORKSPACE_CENTER
@@ -149,13 +151,18 @@ def make_figure(out: str | Path = "docs/bench_regions.png", task: str = "pick_pl
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    kw = dict(a.split("=", 1) for a in (sys.argv[1:] if argv is None else argv))
-    unknown = set(kw) - {"out", "task", "seed"}
-    if unknown:
-        raise ValueError(f"options must be out=, task=, seed=; got {sorted(unknown)}")
-    print(make_figure(kw.get("out", "docs/bench_regions.png"), kw.get("task", "pick_place"), int(kw.get("seed", 0))))
-    return 0
+def parse_args(argv: Sequence[str]) -> dict[str, str | int]:
+    """The typed arguments (ValueError naming a bad one); nothing is rendered."""
+    from argus_bench.tabletop.tasks import TASKS
+
+    a = parse_kv(argv, {"out": "docs/bench_regions.png", "task": "pick_place", "seed": "0"})
+    if a["task"] not in TASKS:
+        raise ValueError(f"task must be one of {sorted(TASKS)}; got {a['task']!r}")
+    return {"out": a["out"], "task": a["task"], "seed": to_int("seed", a["seed"], 0)}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_tool(argv, parse_args, lambda a: print(make_figure(a["out"], a["task"], a["seed"])), __doc__)
 
 
 if __name__ == "__main__":

@@ -1,18 +1,19 @@
 """The viewpoint study as one command: train and evaluate every cell of the grid, skip finished ones.
 
-    python -m study.grid [tasks=pick_place] [regimes=fixed,diverse] \
-        [methods=dp_none,dp_argus,dp_kyc,dp_vista_depth] [seeds=0]   (also: dp_kyc_absolute, dp_argus_features, dp_argus_learned_camera,
-        dp_argus_vggt, dda_none, dda_argus) [jobs=1] [experiment=cpu] \
-        [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
-    python -m study.grid curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
-    python -m study.report study      # docs/results.md + chart (+ learning curves) from the cell files
+    python -m study run [tasks=pick_place] [regimes=fixed,diverse] [methods=<the rows with default: true>] [seeds=0]
+        [jobs=1] [experiment=cpu] [demos=25,50,100] [runs_dir=outputs/study] [results_dir=results] [dry_run=true]
+        [-- <more train.py overrides>]
+    python -m study run curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
+    python -m study report                             # docs/results.md + chart (+ learning curves) from the cell files
 
-A cell is (task, regime, method, seed). Each runs ``train.py experiment=<experiment>`` (DDA methods:
-``experiment=<experiment>_dda``, e.g. ``cpu_dda``) with the method's overrides in
-``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
+A cell is (task, regime, method, seed); the methods are the study rows, ``configs/row/<method>.yaml``
+(:mod:`study.rows`: dp_none, dp_argus, dp_kyc, dp_vista_depth by default; also dp_kyc_absolute,
+dp_argus_features, dp_argus_learned_camera, dp_argus_vggt, dda_none, dda_argus). Each runs
+``train.py experiment=<experiment> row=<method>`` (rows of another head: ``experiment=<experiment>_<head>``,
+e.g. ``cpu_dda``) in ``<runs_dir>/<task>/<regime>/<method>/seed<S>``; after its last step the run
 evaluates itself (``final_eval``: the training cameras and the five regions x 10 layouts, the
 reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json``
-(:func:`study.report.cell_path`), the file the tables are made from; commit it.
+(:func:`policies.evaluation.cell_path`), the file the tables are made from; commit it.
 
 - A cell whose results file exists is skipped; a killed cell resumes exactly from its last
   checkpoint (``resume=true``) the next time the study runs.
@@ -23,8 +24,8 @@ reported seeds) and writes ``<results_dir>/<task>/<regime>/<method>/seed<S>.json
   dataset passes, the paper's efficiency plot).
 - ``demos=25,50,100``: the same cells on datasets of N demonstrations (generated once each), filed
   under ``<task>/<regime>-<N>demos/``; the report plots success vs demonstrations.
-- The same grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
-  preprocess=none,argus,kyc,vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
+- The DP rows of the grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
+  row=dp_none,dp_argus,dp_kyc,dp_vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
 """
 
 from __future__ import annotations
@@ -40,37 +41,18 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from study.report import cell_path
-from argus.cli import parse_kv, run
+from argus.cli import HELP, parse_kv, run, to_bool, to_int, to_list
+from policies.evaluation import cell_path
+from study.paths import config_dir, eval_script, train_script
+from study.rows import StudyRow, default_methods, rows
 
 log = logging.getLogger("argus.study")
-
-METHODS: dict[str, tuple[str, ...]] = {
-    "dp_none": ("policy=dp", "preprocess=none"),
-    "dp_argus": ("policy=dp", "preprocess=argus"),
-    "dp_kyc": ("policy=dp", "preprocess=kyc"),  # relative actions, as the KYC paper
-    "dp_kyc_absolute": ("policy=dp", "preprocess=kyc", "policy.action_mode=absolute"),  # diagnosis: KYC's rays, DP's actions
-    "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
-    # end to end through the layer (render online at every step: several times the cost of dp_argus on a CPU)
-    "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),
-    "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
-    # RGB only: the benchmark's own VGGT (make vggt-bench) instead of sensor depth, in training and evaluation
-    "dp_argus_vggt": ("policy=dp", "preprocess=argus", "reconstruction=vggt", "reconstruction.weights=checkpoints/vggt_bench",
-                      "reconstruction.image_width=null"),
-    # 3D Diffuser Actor on the scene from sensor depth (classical 3DDA) or on ARGUS's aligned cloud
-    "dda_none": ("policy=dda", "preprocess=none"),
-    "dda_argus": ("policy=dda", "preprocess=argus"),
-}
-"""Study methods -> train.py overrides (the method name is also the results directory and the table row).
-A method whose head is not DP trains with that head's recipe, ``experiment=<experiment>_<policy>`` (``cpu_dda``)."""
-
-DEFAULT_METHODS = ("dp_none", "dp_argus", "dp_kyc", "dp_vista_depth")
-
-TRAIN_SCRIPT = Path(__file__).resolve().parents[1] / "train.py"
 
 
 @dataclass(frozen=True)
 class StudyCell:
+    """One cell of the grid: a study row (``method``) trained on (task, regime[, demos]) with one seed."""
+
     task: str
     regime: str
     method: str
@@ -88,10 +70,14 @@ class StudyCell:
     def run_dir(self, runs_dir: str | Path) -> Path:
         return Path(runs_dir) / self.task / self.label / self.method / f"seed{self.seed}"
 
+    @property
+    def row(self) -> StudyRow:
+        """The study row (``configs/row/<method>.yaml``) this cell trains."""
+        return rows()[self.method]
+
     def experiment(self, base: str = "cpu") -> str:
-        """The recipe this cell trains with: ``base`` for DP heads, else ``<base>_<policy>`` (``cpu_dda``)."""
-        policy = next(o.split("=", 1)[1] for o in METHODS[self.method] if o.startswith("policy="))
-        return base if policy == "dp" else f"{base}_{policy}"
+        """The recipe this cell trains with: ``base`` for DP heads, else ``<base>_<head>`` (``cpu_dda``)."""
+        return self.row.experiment(base)
 
     def dataset_overrides(self, experiment: str = "cpu") -> list[str]:
         """A demonstration-count cell's dataset: the experiment's own root with ``_<N>demos`` appended."""
@@ -103,7 +89,7 @@ class StudyCell:
     def command(self, experiment: str, runs_dir: str | Path, results_dir: str | Path, extra: Sequence[str] = ()) -> list[str]:
         run = self.run_dir(runs_dir)
         resume = ["resume=true"] if (run / "checkpoints" / "last.pt").exists() else []
-        return [sys.executable, str(TRAIN_SCRIPT), f"experiment={self.experiment(experiment)}", *METHODS[self.method],
+        return [sys.executable, str(train_script()), f"experiment={self.experiment(experiment)}", f"row={self.method}",
                 f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(experiment), f"seed={self.seed}",
                 f"method={self.method}", "final_eval.enabled=true", f"final_eval.results_file={self.results_file(results_dir)}",
                 f"hydra.run.dir={run}", "progress=false", *resume, *extra]
@@ -113,8 +99,6 @@ class StudyCell:
 def experiment_dataset_root(experiment: str, task: str, regime: str) -> str:
     """``dataset.root`` as the experiment resolves it for (task, regime) (unresolved ``paths.*`` kept relative)."""
     from hydra import compose, initialize_config_dir
-
-    from policies.cache import config_dir
 
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("train", overrides=[f"experiment={experiment}", f"dataset.task={task}", f"dataset.regime={regime}"])
@@ -128,9 +112,9 @@ def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], s
     bad = [d for d in demos if d is not None and int(d) < 1]
     if bad:
         raise ValueError(f"demos must be positive demonstration counts; got {bad}")
-    unknown = [m for m in methods if m not in METHODS]
+    unknown = [m for m in methods if m not in rows()]
     if unknown:
-        raise ValueError(f"methods must be among {sorted(METHODS)}; got {unknown}")
+        raise ValueError(f"methods must be among the study rows (configs/row/) {sorted(rows())}; got {unknown}")
     from argus_bench.tabletop.cameras import REGIMES
     from argus_bench.tabletop.tasks import TASKS
 
@@ -147,13 +131,12 @@ def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequenc
     from hydra import compose, initialize_config_dir
 
     from policies.build import open_dataset_meta
-    from policies.cache import config_dir
 
     seen = set()
     for c in cells:
         own = c.dataset_overrides(experiment)  # composes a config itself: outside the block below
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("train", overrides=[f"experiment={c.experiment(experiment)}", f"dataset.task={c.task}",
+            cfg = compose("train", overrides=[f"experiment={c.experiment(experiment)}", f"row={c.method}", f"dataset.task={c.task}",
                                               f"dataset.regime={c.regime}", *own,
                                               *[o for o in extra if o.startswith(("dataset", "paths."))]])
         if str(cfg.dataset.root) in seen:  # recipes may share a dataset (cpu and cpu_dda do)
@@ -217,12 +200,11 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
             step = int(ck.stem.split("_")[1])
             if not curve_file(results_dir, c, step).exists():
                 todo.append((c, step, ck))
-    eval_script = TRAIN_SCRIPT.with_name("eval.py")
 
     def one(item: tuple[StudyCell, int, Path]) -> bool:
         c, step, ck = item
         dest = curve_file(results_dir, c, step)
-        cmd = [sys.executable, str(eval_script), f"checkpoint={ck}", f"env.regions=[{','.join(CURVE_REGIONS)}]",
+        cmd = [sys.executable, str(eval_script()), f"checkpoint={ck}", f"env.regions=[{','.join(CURVE_REGIONS)}]",
                f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"method={c.method}", f"results_file={dest}",
                "env.videos_per_region=0", "progress=false", f"hydra.run.dir={c.run_dir(runs_dir) / 'eval_curve' / ck.stem}"]
         if dry_run:
@@ -239,7 +221,7 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
 
 
 def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
-    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(DEFAULT_METHODS), "seeds": "0", "demos": "", "jobs": "1",
+    own = {"tasks": "pick_place", "regimes": "fixed,diverse", "methods": ",".join(default_methods()), "seeds": "0", "demos": "", "jobs": "1",
            "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false"}
     argv = list(argv)
     extra: list[str] = []
@@ -252,24 +234,19 @@ def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
 def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     args = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in args):
+    if args[:1] and args[0] in HELP:
         print(__doc__)
         return 0
     curves = bool(args) and args[0] == "curves"
 
     def body() -> int:
         own, extra = _parse(args[1:] if curves else args)
-        split = lambda s: [x for x in s.replace(" ", "").strip("[]").split(",") if x]  # noqa: E731
-        try:
-            seeds, jobs = [int(s) for s in split(own["seeds"])], int(own["jobs"])
-        except ValueError:
-            raise ValueError(f"seeds and jobs must be integers; got seeds={own['seeds']!r} jobs={own['jobs']!r}") from None
-        try:
-            demos = [int(d) for d in split(own["demos"])] or [None]
-        except ValueError:
-            raise ValueError(f"demos must be integers (e.g. demos=25,50,100); got {own['demos']!r}") from None
-        cells = grid(split(own["tasks"]), split(own["regimes"]), split(own["methods"]), seeds, demos)
-        dry = own["dry_run"].lower() in ("1", "true", "yes")
+        seeds, jobs = to_list("seeds", own["seeds"], int), to_int("jobs", own["jobs"], 1)
+        if any(s < 0 for s in seeds):
+            raise ValueError(f"seeds must be >= 0; got {own['seeds']!r}")
+        demos: list[int | None] = [*to_list("demos", own["demos"], int)] or [None]
+        dry = to_bool("dry_run", own["dry_run"])
+        cells = grid(*(to_list(k, own[k]) for k in ("tasks", "regimes", "methods")), seeds, demos)
         if curves:
             cur = run_curves(cells, own["runs_dir"], own["results_dir"], jobs=jobs, dry_run=dry)
             print(f"{len(cur['done'])} learning-curve point(s) evaluated, {len(cur['failed'])} failed")

@@ -1,6 +1,7 @@
 """Offline action error of a trained head on dataset frames (training or held-out episodes).
 
-    python -m study.offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [seed=0] [starts=false]
+    python -m study offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [batch_size=64] [seed=0]
+        [starts=false] [device=cpu] [use_ema=true]
 
 For ``frames`` frames drawn evenly from the dataset, the head predicts its action chunk from the
 frame's observation history (what ``select_action`` would execute: ``n_action_steps`` actions)
@@ -30,7 +31,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from argus.cli import parse_kv, run
+from argus.cli import parse_kv, run_tool, to_bool, to_device, to_int
 from policies.common import ACTION, STATE
 
 __all__ = ["offline_error", "main"]
@@ -105,26 +106,30 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
     return out
 
 
-def _parse(argv: Sequence[str]) -> dict[str, str]:
-    return parse_kv(argv, ("checkpoint", "root", "frames", "batch_size", "seed", "device", "use_ema", "starts"), ("checkpoint", "root"),
-                    "python -m study.offline checkpoint=PATH root=DATASET")
+ARGS = {"checkpoint": None, "root": None, "frames": "256", "batch_size": "64", "seed": "0", "device": "cpu", "use_ema": "true",
+        "starts": "false"}
+
+
+def parse_args(argv: Sequence[str]) -> dict[str, Any]:
+    """The typed arguments (ValueError naming a bad one); no checkpoint is read."""
+    a = parse_kv(argv, ARGS, ("checkpoint", "root"), "python -m study offline checkpoint=PATH root=DATASET")
+    return {"checkpoint": a["checkpoint"], "root": a["root"], "frames": to_int("frames", a["frames"], 1),
+            "batch_size": to_int("batch_size", a["batch_size"], 1), "seed": to_int("seed", a["seed"]),
+            "device": to_device("device", a["device"]), "use_ema": to_bool("use_ema", a["use_ema"]),
+            "starts": to_bool("starts", a["starts"])}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from policies.evaluation import load_policy
+    def body(a: dict[str, Any]) -> None:
+        from policies.evaluation import load_policy
 
-    def body() -> None:
-        a = _parse(list(sys.argv[1:] if argv is None else argv))
-        policy, ckpt = load_policy(a["checkpoint"], a.get("device", "cpu"), a.get("use_ema", "true").lower() != "false")
-        starts = a.get("starts", "false").lower()
-        if starts not in ("true", "false"):
-            raise ValueError(f"starts must be true or false; got {a['starts']!r}")
-        res = offline_error(policy, a["root"], int(a.get("frames", 256)), int(a.get("batch_size", 64)), int(a.get("seed", 0)),
-                            starts == "true")
+        policy, ckpt = load_policy(a["checkpoint"], a["device"], a["use_ema"])
+        res = offline_error(policy, a["root"], a["frames"], a["batch_size"], a["seed"], a["starts"])
         res["checkpoint"], res["step"] = str(a["checkpoint"]), int(ckpt["step"])
         print(json.dumps(res, indent=1))
 
-    return run(body)
+    return run_tool(argv, parse_args, body, __doc__)
+
 
 if __name__ == "__main__":
     sys.exit(main())

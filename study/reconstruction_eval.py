@@ -1,8 +1,8 @@
 """How well an RGB-only backend (a trained VGGT) stands in for sensor depth, measured where ARGUS uses it.
 
-    python -m study.reconstruction_eval weights=checkpoints/vggt_bench [tasks=pick_place,stack] \
-        [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair,depth_consistency] \
-        [out=results/vggt_bench/canonical_repose.json] [figure=docs/vggt_bench_repose.png]
+    python -m study reconstruction weights=checkpoints/vggt_bench [tasks=pick_place,stack]
+        [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair,depth_consistency] [image_size=64]
+        [out=results/vggt_bench/canonical_repose.json] [figure=docs/vggt_bench_repose.png]   (figure= to skip it)
 
 For every region (a)-(e) and task, ``layouts`` evaluation episodes (the study's seeds,
 :func:`argus_bench.evaluate.eval_seeds`: layouts and camera pairs no demonstration used) are played by
@@ -27,20 +27,21 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from argus.cli import parse_kv, run
+from argus.align import AlignMode
+from argus.cli import parse_kv, run_tool, to_int, to_list
 from argus.geometry import rotation_angle_deg
+from study.paths import config_dir
 
 __all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "view_metrics"]
 
-REPO = Path(__file__).resolve().parents[1]
-DEFAULTS: dict[str, Any] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": 10,
-                            "frames": "0,25,50", "seed": 0, "align": "known_poses,pair,depth_consistency", "image_size": 64,
+DEFAULTS: dict[str, str] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": "10",
+                            "frames": "0,25,50", "seed": "0", "align": "known_poses,pair,depth_consistency", "image_size": "64",
                             "out": "results/vggt_bench/canonical_repose.json", "figure": "docs/vggt_bench_repose.png"}
 
 
@@ -133,7 +134,7 @@ def _layer(overrides: list[str]):
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
 
-    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("train", overrides=["dataset=bench", "preprocess=argus", "output_dir=/tmp", *overrides])
     return instantiate(cfg.preprocess)
 
@@ -213,21 +214,33 @@ def _figure(pictures: dict[str, Any], path: Path) -> None:
     Image.fromarray(img).resize((img.shape[1] * 2, img.shape[0] * 2), Image.NEAREST).save(path)
 
 
+def parse_args(argv: Sequence[str]) -> dict[str, Any]:
+    """The typed arguments (ValueError naming a bad one); nothing is loaded."""
+    a = parse_kv(argv, DEFAULTS)
+    out = {"weights": a["weights"], "tasks": to_list("tasks", a["tasks"]), "layouts": to_int("layouts", a["layouts"], 1),
+           "frames": sorted(set(to_list("frames", a["frames"], int))), "seed": to_int("seed", a["seed"], 0),
+           "align": to_list("align", a["align"]), "image_size": to_int("image_size", a["image_size"], 1),
+           "out": a["out"], "figure": a["figure"]}
+    for k in ("tasks", "frames", "align"):
+        if not out[k]:
+            raise ValueError(f"{k} must name at least one; got {a[k]!r}")
+    if min(out["frames"]) < 0:
+        raise ValueError(f"frames must be steps >= 0; got {a['frames']!r}")
+    modes = get_args(AlignMode)
+    if any(m not in modes for m in out["align"]):
+        raise ValueError(f"align must be a comma-separated list of {', '.join(modes)}; got {a['align']!r}")
+    if not (Path(a["weights"]) / "model.safetensors").is_file():
+        raise ValueError(f"weights must be a directory written by python -m training.vggt.train "
+                         f"(config.json + model.safetensors); got {a['weights']!r} (make vggt-bench trains one)")
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    def body() -> None:
-        args = parse_kv(sys.argv[1:] if argv is None else argv, DEFAULTS, usage=__doc__)
-        weights = str(args["weights"])
-        if not (Path(weights) / "model.safetensors").is_file():
-            raise ValueError(f"weights must be a directory written by python -m training.vggt.train "
-                             f"(config.json + model.safetensors); got {weights!r} (make vggt-bench trains one)")
-        tasks = [t for t in str(args["tasks"]).split(",") if t]
-        frames = sorted({int(f) for f in str(args["frames"]).split(",")})
-        aligns = [a for a in str(args["align"]).split(",") if a]
-        summary, pictures = evaluate_backend(weights, tasks, int(args["layouts"]), frames, int(args["seed"]), aligns,
-                                             int(args["image_size"]))
-        meta = {"weights": weights, "tasks": tasks, "layouts": int(args["layouts"]), "frames": frames,
-                "seed": int(args["seed"]), "targets": {"canonical_depth_abs_rel": 0.05, "canonical_psnr_db": 20.0,
-                                                       "coverage_ratio": 0.8}}
+    def body(args: dict[str, Any]) -> None:
+        weights, tasks, layouts, frames, seed = args["weights"], args["tasks"], args["layouts"], args["frames"], args["seed"]
+        summary, pictures = evaluate_backend(weights, tasks, layouts, frames, seed, args["align"], args["image_size"])
+        meta = {"weights": weights, "tasks": tasks, "layouts": layouts, "frames": frames, "seed": seed,
+                "targets": {"canonical_depth_abs_rel": 0.05, "canonical_psnr_db": 20.0, "coverage_ratio": 0.8}}
         from argus.reconstruction.vggt import file_sha256
 
         meta["sha256"] = file_sha256(Path(weights) / "model.safetensors")  # which model, whatever the directory holds later
@@ -248,7 +261,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"{s['rotation_error_deg_median']:.2f} deg, translation direction {s['translation_dir_error_deg_median']:.2f} deg")
         print(f"wrote {out}")
 
-    return run(body)
+    return run_tool(argv, parse_args, body, __doc__)
 
 
 if __name__ == "__main__":

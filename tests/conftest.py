@@ -42,6 +42,8 @@ def compose_train(overrides: list[str]):
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
+    import policies.hydra_schemas  # noqa: F401 - registers the policy config schemas configs/policy/*.yaml build on
+
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
         cfg = compose("train", overrides=overrides, return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)  # so ${hydra:runtime.choices.*} resolves as under @hydra.main

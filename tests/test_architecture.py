@@ -1,4 +1,4 @@
-"""The import graph points one way, study / training -> policies -> argus_bench -> argus (the method), with no
+"""The import graph points one way, study -> policies -> argus_bench / training -> argus (the method), with no
 cycles, function bodies included; ``import argus`` needs no simulator and no policy library."""
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ def _import_graph() -> dict[str, set[str]]:
 
 
 PACKAGES = ("argus", "argus_bench", "policies", "study", "training")
-LAYERS = {"argus": 0, "argus_bench": 1, "policies": 2, "training": 3, "study": 3}
-"""Each package may import those of a lower layer (and its own), never one above; the two tools at the top
-(the study and the VGGT trainer) do not import each other."""
+LAYERS = {"argus": 0, "argus_bench": 1, "training": 1, "policies": 2, "study": 3}
+"""Each package may import those of a lower layer (and its own), never one above or beside it: the benchmarks
+and the training engine (with the VGGT trainer) both sit on the method and do not import each other."""
 
 
 def _layer(mod: str) -> int:

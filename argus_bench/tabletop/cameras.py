@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from argus_bench.tabletop.scene import WORKSPACE_CENTER
-from argus.geometry import intrinsics_from_fov, look_at
+from argus.geometry import intrinsics_from_fov, look_at, spherical_direction
 
 DEFAULT_FOVY = 45.0
 """Vertical field of view (degrees) of every benchmark camera."""
@@ -59,10 +59,10 @@ class CameraPose:
         target: Sequence[float] = tuple(WORKSPACE_CENTER),
         fovy: float = DEFAULT_FOVY,
     ) -> CameraPose:
-        """Camera at (azimuth, elevation) degrees and ``distance`` m from ``target``."""
-        az, el = np.deg2rad(azimuth), np.deg2rad(elevation)
+        """Camera at (azimuth, elevation) degrees and ``distance`` m from ``target``
+        (:func:`argus.geometry.spherical_direction`: azimuth from +x, counter-clockwise from above)."""
         tgt = np.asarray(target, float)
-        eye = tgt + distance * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        eye = tgt + distance * spherical_direction(float(azimuth), float(elevation)).numpy()
         return cls(tuple(float(v) for v in eye), tuple(float(v) for v in tgt), float(fovy))
 
     def spherical(self) -> tuple[float, float, float]:

@@ -1,14 +1,24 @@
-"""Configuration of the 3D Diffuser Actor head (Ke et al. 2024)."""
+"""Configuration of the 3D Diffuser Actor head (Ke et al. 2024): ``argus_dda``."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import ClassVar
 
+from lerobot.configs import PreTrainedConfig
 
+from policies.base import ArgusPolicyConfig
+
+
+@PreTrainedConfig.register_subclass("argus_dda")
 @dataclass
-class DDAConfig:
+class DDAConfig(ArgusPolicyConfig):
     """3D Diffuser Actor hyper-parameters.
+
+    A LeRobot ``PreTrainedConfig`` (``--policy.type=argus_dda``) that rebuilds the whole policy: besides the
+    fields below it carries ``preprocess`` (the preprocessing's Hydra node: ``none`` or ``argus``),
+    ``depth_unit`` and LeRobot's ``input_features`` / ``output_features``; see
+    :class:`~policies.base.ArgusPolicyConfig`.
 
     Args:
         n_obs_steps: proprioception history length (the scene is the current frame).
@@ -18,6 +28,8 @@ class DDAConfig:
         encoder_stages: ResNet-18 stages of the per-view image encoder (feature stride 4 for 1).
         num_scene_points: farthest-point-sampled scene tokens.
         depth_stride: pixel stride when lifting sensor depth to points (point source ``depth``).
+        workspace: ``((x0, y0, z0), (x1, y1, z1))`` world box outside which scene points are dropped
+            (None: keep all; ``configs/policy/dda.yaml`` takes the dataset's).
         position_dims, yaw_dim, gripper_dim: where position (xyz), yaw (or None: no rotation) and
             the gripper command sit in the action vector. Rotation is diffused as the 6D
             representation of R_z(yaw) (first two columns); the gripper is predicted with BCE.
@@ -51,13 +63,14 @@ class DDAConfig:
     loss_weight_position: float = 30.0
     loss_weight_rotation: float = 10.0
     loss_weight_gripper: float = 1.0
-    name: str = field(default="dda")
+    name: ClassVar[str] = "dda"
     #: preprocessings the head takes: sensor depth (none) or ARGUS's aligned cloud (argus)
     accepts_preprocess: ClassVar[tuple[str, ...] | None] = ("none", "argus")
     #: the rotation head gets no gradient on data without yaw, so DDP must look for unused parameters
     ddp_find_unused_parameters: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         self.position_dims = tuple(int(x) for x in self.position_dims)
         if self.workspace is not None:
             self.workspace = tuple(tuple(float(v) for v in row) for row in self.workspace)  # type: ignore[assignment]
@@ -75,7 +88,7 @@ class DDAConfig:
             raise ValueError(f"encoder_stages must be in [1, 4]; got {self.encoder_stages}")
 
     #: the scene is lifted from depth when the preprocessing gives no aligned cloud
-    uses_depth = True
+    uses_depth: ClassVar[bool] = True
 
     @property
     def observation_delta_indices(self) -> list[int]:

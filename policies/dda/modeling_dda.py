@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -23,10 +23,13 @@ import torchvision
 from diffusers.schedulers.scheduling_ddim import DDIMScheduler
 from diffusers.schedulers.scheduling_ddpm import DDPMScheduler
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionSinusoidalPosEmb
+from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from argus.geometry import grid_subsample
-from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, gather_views, obs_to_batch, require_keys
+from policies.base import ArgusPolicyMixin
+from policies.common import (ACTION, STATE, MinMaxNormalizer, check_policy_batch, gather_views, obs_to_batch, require_keys,
+                             row_noise)
 from policies.dda.configuration_dda import DDAConfig
 from policies.preprocess import ArgusPreprocess, Preprocess
 
@@ -181,20 +184,31 @@ def sixd_to_yaw(r: Tensor) -> Tensor:
     return torch.atan2(a[..., 1], a[..., 0])
 
 
-class DiffuserActorHead(nn.Module):
-    """3D Diffuser Actor with LeRobot's policy interface.
+class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
+    """3D Diffuser Actor as a LeRobot ``PreTrainedPolicy`` (``argus_dda``; ``DDAPolicy`` is LeRobot's name for it).
 
     Args:
         config: :class:`DDAConfig`.
         preprocess: :class:`~policies.preprocess.NonePreprocess` (scene from sensor depth, the
             paper's classical input) or :class:`~policies.preprocess.ArgusPreprocess` (ARGUS's
-            aligned cloud; the canonical render is not used).
-        state_dim, action_dim, image_size, stats: as for the DP head.
+            aligned cloud; the canonical render is not used); None: built from ``config.preprocess``.
+        state_dim, action_dim, image_size, stats, dataset_stats, dataset_meta: as for the DP head
+            (:class:`~policies.dp.DiffusionPolicyHead`).
     """
 
-    def __init__(self, config: DDAConfig, preprocess: Preprocess, state_dim: int, action_dim: int,
-                 image_size: tuple[int, int], stats: Mapping[str, Mapping[str, object]] | None = None) -> None:
-        super().__init__()
+    config_class = DDAConfig
+    name = "argus_dda"
+
+    def __init__(self, config: DDAConfig, preprocess: Preprocess | None = None, state_dim: int | None = None,
+                 action_dim: int | None = None, image_size: tuple[int, int] | None = None,
+                 stats: Mapping[str, Mapping[str, object]] | None = None, *, dataset_stats=None, dataset_meta=None) -> None:
+        super().__init__(config)
+        # the scene comes from sensor depth unless ARGUS's reconstruction does without it
+        preprocess, state_dim, action_dim, image_size = self._setup(
+            config, preprocess, state_dim, action_dim, image_size,
+            depth=lambda pre: pre.name != "argus" or bool(getattr(pre, "use_depth", False)))
+        if stats is None:
+            stats = self._lerobot_stats(config, dataset_stats, dataset_meta)
         if preprocess.name not in config.accepts_preprocess:
             raise ValueError(f"policy=dda needs preprocess=none (sensor depth) or preprocess=argus (aligned cloud); got preprocess={preprocess.name}")
         self.config, self.preprocess = config, preprocess
@@ -351,8 +365,13 @@ class DiffuserActorHead(nn.Module):
         return (self.config.horizon, 3 + self.rot_dim)
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: Mapping[str, Tensor], noise: Tensor | None = None) -> Tensor:
-        """Observations ``[B, n_obs_steps, ...]`` -> ``[B, n_action_steps, A]`` world-frame actions."""
+    def predict_action_chunk(self, batch: Mapping[str, Tensor], noise: Tensor | None = None,
+                             generator: Sequence[torch.Generator] | None = None) -> Tensor:
+        """Observations ``[B, n_obs_steps, ...]`` -> ``[B, n_action_steps, A]`` world-frame actions.
+
+        ``noise``: ``[B, *noise_shape]`` initial sample; ``generator``: one CPU generator per row for the
+        DDPM steps' own noise, so that a row's chunk does not depend on its batch-mates.
+        """
         self._check(batch, need_action=False)
         c = self.config
         ctx, cpos, cmask, pcond = self._context(batch)
@@ -366,9 +385,9 @@ class DiffuserActorHead(nn.Module):
         for t in self.pos_infer.timesteps:
             tt = torch.full((B,), int(t), device=dev, dtype=torch.long)
             ep, er, grip = self.denoise(pos, rot, tt, ctx, cpos, cmask, pcond)
-            pos = self.pos_infer.step(ep, t, pos).prev_sample
+            pos = self.pos_infer.step(ep, t, pos, generator=generator).prev_sample
             if rot is not None:
-                rot = self.rot_infer.step(er, t, rot).prev_sample
+                rot = self.rot_infer.step(er, t, rot, generator=generator).prev_sample
         out = torch.zeros(B, c.horizon, self.action_dim, device=dev)
         out[..., list(c.position_dims)] = self.pos_norm.unnormalize(pos)
         if rot is not None:
@@ -377,9 +396,15 @@ class DiffuserActorHead(nn.Module):
             out[..., self.grip_dim] = (grip.sigmoid() > 0.5).float()
         return out[:, : c.n_action_steps]
 
-    def reset(self) -> None:
+    def reset(self, seeds: Sequence[int] | None = None) -> None:
+        """Clear the observation and action queues (call at every episode start).
+
+        ``seeds``: one per batch row; each row's initial noise and DDPM step noise then come from its
+        own generator, so an episode's actions do not depend on which episodes share its batch.
+        """
         self._obs_queue: deque = deque(maxlen=self.config.n_obs_steps)
         self._action_queue: deque = deque(maxlen=self.config.n_action_steps)
+        self._row_generators = None if seeds is None else [torch.Generator().manual_seed(int(s)) for s in seeds]
 
     @torch.no_grad()
     def select_action(self, obs: Mapping[str, object], noise: Tensor | None = None) -> Tensor:
@@ -397,5 +422,12 @@ class DiffuserActorHead(nn.Module):
             last = self._obs_queue[-1]
             batch = {k: v[:, None] for k, v in last.items()}
             batch[STATE] = torch.stack([q[STATE] for q in self._obs_queue], 1)
-            self._action_queue.extend(self.predict_action_chunk(batch, noise).transpose(0, 1))
+            gens = self._row_generators
+            if noise is None and gens is not None:
+                noise = row_noise(gens, self.noise_shape, batch[STATE])
+            self._action_queue.extend(self.predict_action_chunk(batch, noise, generator=gens).transpose(0, 1))
         return self._action_queue.popleft()
+
+
+DDAPolicy = DiffuserActorHead
+"""LeRobot's name for the head (``get_policy_class("argus_dda")`` imports ``<Name>Policy`` from this module)."""

@@ -1,6 +1,6 @@
-"""Diffusion Policy head (configuration / modeling), LeRobot layout."""
+"""Diffusion Policy head (configuration / modeling / processors), LeRobot layout: policy type ``argus_dp``."""
 
 from policies.dp.configuration_dp import DPConfig
-from policies.dp.modeling_dp import DiffusionPolicyHead
+from policies.dp.modeling_dp import DiffusionPolicyHead, DPPolicy
 
-__all__ = ["DPConfig", "DiffusionPolicyHead"]
+__all__ = ["DPConfig", "DPPolicy", "DiffusionPolicyHead"]

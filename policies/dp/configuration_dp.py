@@ -1,14 +1,24 @@
-"""Configuration of the Diffusion Policy head (Chi et al. 2023) on ARGUS / baseline preprocessing."""
+"""Configuration of the Diffusion Policy head (Chi et al. 2023) on ARGUS / baseline preprocessing: ``argus_dp``."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
 
+from lerobot.configs import PreTrainedConfig
 
+from policies.base import ArgusPolicyConfig
+
+
+@PreTrainedConfig.register_subclass("argus_dp")
 @dataclass
-class DPConfig:
+class DPConfig(ArgusPolicyConfig):
     """Diffusion Policy hyper-parameters (defaults follow the paper / LeRobot, minus pretrained weights).
+
+    A LeRobot ``PreTrainedConfig`` (``--policy.type=argus_dp``) that rebuilds the whole policy: besides the
+    fields below it carries ``preprocess`` (the preprocessing's Hydra node), ``depth_unit`` and LeRobot's
+    ``input_features`` / ``output_features`` (state / action dims, camera image size); see
+    :class:`~policies.base.ArgusPolicyConfig`.
 
     Args:
         n_obs_steps: observation frames the policy conditions on (current and previous).
@@ -16,9 +26,11 @@ class DPConfig:
         n_action_steps: actions executed per chunk.
         crop_shape: ``(h, w)`` crop of each view (random in training, centre at inference), applied
             jointly to all channels of a view (image and KYC ray map alike); None = derived from
-            ``crop_ratio`` and the view size (``crop_ratio=1`` = no crop; None = the preprocessing's
-            ``default_crop_ratio``: 0.9 for raw cameras, 1 for the fixed canonical view, whose framing a
-            crop would only cut).
+            ``crop_ratio`` and the view size.
+        crop_ratio: crop side / view side when ``crop_shape`` is None; the default 0.9 crops every
+            view, the ARGUS canonical view included (its camera frames the workspace with a margin for
+            this shift); 1 = no crop; None = the preprocessing's ``default_crop_ratio`` (0.9 for all of
+            them today).
         resize_shape: ``(h, w)`` resize before cropping (None = keep the view's size).
         vision_backbone: torchvision ResNet name; ``backbone_stages`` how many of its 4 residual
             stages to keep (4 = the paper's full ResNet-18; 1 is a tiny encoder for tests/CPU).
@@ -75,12 +87,13 @@ class DPConfig:
     augment_degrees: float = 0.0
     augment_scale: tuple[float, float] | None = None
     augment_perspective: float = 0.0
-    name: str = field(default="dp")
+    name: ClassVar[str] = "dp"
     #: any preprocessing: views of whatever shape it declares
     accepts_preprocess: ClassVar[tuple[str, ...] | None] = None
     ddp_find_unused_parameters: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         for k in ("crop_shape", "resize_shape", "relative_state_dims"):
             v = getattr(self, k)
             if v is not None:
@@ -121,8 +134,6 @@ class DPConfig:
 
     def resolved(self, preprocess) -> DPConfig:
         """This config with the fields left to the preprocessing (``None``) filled from it."""
-        from dataclasses import replace
-
         return replace(
             self,
             action_mode=self.action_mode or preprocess.default_action_mode,

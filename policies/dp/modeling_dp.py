@@ -7,7 +7,8 @@ module adds what ARGUS needs around it: a :class:`~policies.preprocess.Preproces
 extra channels (KYC: 9), a DDIM sampler with a configurable number of steps at inference,
 min-max normalisation stored in the state dict, relative actions, and LeRobot's policy
 interface (``forward(batch) -> (loss, info)``, ``predict_action_chunk``, ``select_action``,
-``reset``).
+``reset``). The head is a LeRobot ``PreTrainedPolicy`` (``argus_dp``; ``DPPolicy`` is LeRobot's name for
+it): ``DiffusionPolicyHead(config)`` / ``from_pretrained(dir)`` rebuild it from its config alone.
 """
 
 from __future__ import annotations
@@ -23,9 +24,11 @@ from kornia.augmentation import AugmentationSequential, RandomAffine, RandomPers
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionModel, SpatialSoftmax
+from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import get_output_shape
 from torch import Tensor, nn
 
+from policies.base import ArgusPolicyMixin
 from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, obs_to_batch, require_keys, row_noise
 from policies.dp.configuration_dp import DPConfig
 from policies.preprocess import Preprocess
@@ -79,23 +82,36 @@ class _DPModel(DiffusionModel):
         return sample
 
 
-class DiffusionPolicyHead(nn.Module):
+class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
     """Diffusion Policy over the views a preprocessor produces.
+
+    ``DiffusionPolicyHead(config)`` builds everything from the config (``config.preprocess`` and its
+    features); train.py's :func:`~policies.factory.make_policy` passes the parts it already has.
 
     Args:
         config: :class:`DPConfig`.
-        preprocess: turns raw ``[B, T, ...]`` camera streams into ``views [B, T, N, C, h, w]``.
-        state_dim, action_dim: sizes of ``observation.state`` and ``action``.
-        image_size: ``(H, W)`` of the raw camera images (sizes the encoders for raw views).
+        preprocess: turns raw ``[B, T, ...]`` camera streams into ``views [B, T, N, C, h, w]``
+            (None: built from ``config.preprocess``).
+        state_dim, action_dim: sizes of ``observation.state`` and ``action``; image_size: ``(H, W)`` of
+            the raw camera images (sizes the encoders for raw views). All three given: written into
+            ``config``'s features; all None: read from them.
         stats: ``{"observation.state": {"min", "max"}, "action": {"min", "max"}}`` (action stats of
-            *relative* actions when ``config.action_mode == "relative"``); None = placeholders, to
-            be filled by ``load_state_dict``.
+            *relative* actions when ``config.action_mode == "relative"``); None = from LeRobot's
+            ``dataset_stats`` when given, else placeholders, to be filled by ``load_state_dict``.
+        dataset_stats, dataset_meta: what ``lerobot-train`` passes (stats of the dataset, its metadata).
     """
 
-    def __init__(self, config: DPConfig, preprocess: Preprocess, state_dim: int, action_dim: int,
-                 image_size: tuple[int, int], stats: Mapping[str, Mapping[str, object]] | None = None) -> None:
-        super().__init__()
+    config_class = DPConfig
+    name = "argus_dp"
+
+    def __init__(self, config: DPConfig, preprocess: Preprocess | None = None, state_dim: int | None = None,
+                 action_dim: int | None = None, image_size: tuple[int, int] | None = None,
+                 stats: Mapping[str, Mapping[str, object]] | None = None, *, dataset_stats=None, dataset_meta=None) -> None:
+        super().__init__(config)
+        preprocess, state_dim, action_dim, image_size = self._setup(config, preprocess, state_dim, action_dim, image_size)
         config = config.resolved(preprocess)  # action mode / crop left open: the preprocessing's defaults
+        if stats is None:
+            stats = self._lerobot_stats(config, dataset_stats, dataset_meta)
         self.config = config
         self.preprocess = preprocess
         self.state_dim, self.action_dim = int(state_dim), int(action_dim)
@@ -244,3 +260,7 @@ class DiffusionPolicyHead(nn.Module):
             chunk = self._sample(inputs, s[:, -1], noise)
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
+
+
+DPPolicy = DiffusionPolicyHead
+"""LeRobot's name for the head (``get_policy_class("argus_dp")`` imports ``<Name>Policy`` from this module)."""

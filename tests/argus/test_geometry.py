@@ -123,7 +123,33 @@ def test_canonical_camera_look_at_and_gradients():
     torch.testing.assert_close(cam.K, torch.tensor([[50.0, 0, 100], [0, 50.0, 50], [0, 0, 1]]))
     torch.testing.assert_close(camera_centers(cam.T_world_cam), torch.tensor([0.0, -1.0, 1.0]))
     (cam.K.sum() + cam.T_world_cam.sum()).backward()
-    assert cam.delta.grad is not None and cam.log_f.grad is not None
+    # closed form at log_f = 0: K = K_base diag(e^lx, e^ly, 1), so d(sum K)/d(lx, ly) = (fx, fy)
+    torch.testing.assert_close(cam.log_f.grad, torch.tensor([50.0, 50.0]))
+    assert torch.isfinite(cam.delta.grad).all() and cam.delta.grad.norm() > 0.1
+    # every delta / log_f component against central differences in float64, away from zero (tanh limits active)
+    cam = cam.double()
+    w_K, w_T = torch.randn(3, 3, generator=torch.Generator().manual_seed(0), dtype=torch.float64), \
+        torch.randn(4, 4, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    with torch.no_grad():
+        cam.delta.copy_(torch.tensor([0.05, -0.03, 0.02, 0.01, 0.02, -0.01], dtype=torch.float64))
+        cam.log_f.copy_(torch.tensor([0.1, -0.05], dtype=torch.float64))
+    cam.zero_grad()
+
+    def loss() -> torch.Tensor:
+        return (cam.K * w_K).sum() + (cam.T_world_cam * w_T).sum()
+
+    loss().backward()
+    for p in (cam.delta, cam.log_f):
+        fd = torch.zeros_like(p)
+        for i in range(p.numel()):
+            with torch.no_grad():
+                p[i] += 1e-6
+                up = loss()
+                p[i] -= 2e-6
+                fd[i] = (up - loss()) / 2e-6
+                p[i] += 1e-6
+        assert torch.isfinite(p.grad).all() and p.grad.abs().min() > 1e-6, p.grad
+        torch.testing.assert_close(p.grad, fd, rtol=1e-6, atol=1e-8)
     ortho = CanonicalCamera.orthographic_look_at((0, 0, 2.0), (0, 0, 0), up=(0, 1, 0), extent=0.5, image_size=(50, 100))
     torch.testing.assert_close(ortho.K, torch.tensor([[100.0, 0, 50], [0, 100.0, 25], [0, 0, 1]]))
 

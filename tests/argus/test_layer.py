@@ -16,7 +16,7 @@ CANON = (64, 64)
 def views():
     scene = TabletopScene()
     K = intrinsics_from_fov(55.0, (H, W)).expand(1, 2, 3, 3).contiguous()
-    T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])[None]
+    T = torch.stack([orbit_camera(-150, 45, 1.0), orbit_camera(-30, 40, 1.1)])[None]
     rgb, depth = scene.render(K[0], T[0], (H, W))  # [V, 3, H, W], [V, H, W]
     cam = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=CANON)
     # Ground truth: 4x4 ray-cast samples per pixel, box-filtered (the splat's footprint averages
@@ -100,7 +100,10 @@ def test_feature_encoder_trains_end_to_end_through_the_renderer(views):
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.1 * losses[0], losses
-    assert cam.delta.grad is not None and all(p.grad is None for p in layer.reconstruction.parameters())
+    # the loss reaches the learnable camera too (a finite, non-zero gradient), never the frozen reconstruction
+    g = cam.delta.grad
+    assert g is not None and bool(torch.isfinite(g).all()) and float(g.abs().sum()) > 0, g
+    assert all(p.grad is None for p in layer.reconstruction.parameters())
     assert not layer.reconstruction.training
     layer.train()
     assert not layer.reconstruction.training  # stays frozen

@@ -347,7 +347,7 @@ def scene_views():
     H, W = 120, 160
     scene = TabletopScene()
     K = intrinsics_from_fov(55.0, (H, W)).expand(1, 2, 3, 3).contiguous()
-    T = torch.stack([orbit_camera(-60, 45, 1.0), orbit_camera(60, 40, 1.1)])[None]
+    T = torch.stack([orbit_camera(-150, 45, 1.0), orbit_camera(-30, 40, 1.1)])[None]
     rgb, depth = scene.render(K[0], T[0], (H, W))
     return dict(scene=scene, rgb=rgb[None].clamp(0, 1), depth=depth[None], K=K, T=T)
 

@@ -123,16 +123,25 @@ def test_finetune_loss_falls_resumes_exactly_and_exports(synthetic_data_dir, tmp
     from argus.reconstruction import VGGTReconstruction
 
     root = synthetic_data_dir / "synthetic_fixed"
-    full = finetune(_cfg(root, tmp_path / "full"))
+    ema = {"ema.enabled": True, "ema.decay": 0.9}  # training.engine.EMA: its state resumes too; the export is the average
+    full = finetune(_cfg(root, tmp_path / "full", **ema))
     L = full["losses"]
     assert len(L) == 12 and sum(L[-3:]) / 3 < 0.8 * sum(L[:3]) / 3, L
     ev = json.loads((tmp_path / "full" / "eval.json").read_text())
     assert ev["samples"] > 0 and 0 <= ev["depth_delta1"] <= 1 and ev["depth_abs_rel"] > 0
     # killed after step 6, resumed: the same curve
-    finetune(_cfg(root, tmp_path / "cut", stop_after=6))
-    res = finetune(_cfg(root, tmp_path / "cut", resume=True))
+    finetune(_cfg(root, tmp_path / "cut", stop_after=6, **ema))
+    res = finetune(_cfg(root, tmp_path / "cut", resume=True, **ema))
     steps = [json.loads(ln)["loss"] for ln in (tmp_path / "cut" / "metrics.jsonl").read_text().splitlines()]
     assert steps == pytest.approx(L, rel=1e-5, abs=1e-6) and res["steps"] == 12
+    ck = torch.load(tmp_path / "cut" / "checkpoints" / "last.pt", weights_only=False)
+    assert ck["ema"]["optimization_step"] == 12 and {"torch", "numpy", "python"} <= set(ck["rng"])
+    for (k, a), b in zip(full["model"].state_dict().items(), res["model"].state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=k)  # the resumed run's average is the full run's
+    final = res["model"].state_dict()  # the averages, not the trained weights the checkpoint holds
+    assert any(not torch.equal(ck["model"][k], v) for k, v in final.items())
+    trained = [p for p in res["model"].parameters() if p.requires_grad]
+    assert all(torch.equal(p.detach(), s) for p, s in zip(trained, ck["ema"]["shadow_params"]))
     # the export loads strictly into the reconstruction backend and reproduces the trained model
     rec = VGGTReconstruction(tmp_path / "full" / "export")
     assert rec.image_width == 28

@@ -425,7 +425,7 @@ def test_evaluation_helper(tmp_path):
     assert "| (a) | (e) |" in (tmp_path / "results.md").read_text()
     assert sorted(p.name for p in (tmp_path / "videos").iterdir()) == ["pick_place_a_0.mp4", "pick_place_e_0.mp4"]
     assert sorted(Path(v).name for v in res.videos) == ["pick_place_a_0.mp4", "pick_place_e_0.mp4"]
-    assert all(Path(v).stat().st_size > 1000 for v in res.videos)
+    assert all((tmp_path.parent / v).stat().st_size > 1000 for v in res.videos)  # relative to the run folder out_dir/..
     # same object configuration k in every region, different cameras
     ep = {(e["region"], e["k"]): e for e in res.episodes}
     assert (

@@ -152,7 +152,8 @@ def test_dataset_without_calibration_is_a_clear_error(synthetic_data_dir, tmp_pa
 def test_none_preprocess_trains_without_calibration(synthetic_data_dir, tmp_path):
     cfg = smoke(synthetic_data_dir, tmp_path, "preprocess=none", f"dataset.root={synthetic_data_dir / 'nocalib'}",
                 "dataset.repo_id=argus/nocalib", "steps=2")
-    assert len(train(cfg)["losses"]) == 2
+    losses = train(cfg)["losses"]
+    assert len(losses) == 2 and np.isfinite(losses).all() and min(losses) > 0, losses
 
 
 def test_missing_dataset_and_camera_messages(synthetic_data_dir, tmp_path):
@@ -345,3 +346,19 @@ def test_viewpoint_augment_warps_each_view_once_per_episode_in_training_only(syn
     policy.eval()
     noise = torch.randn(1, *policy.noise_shape)
     torch.testing.assert_close(policy.predict_action_chunk(batch, noise=noise), policy.predict_action_chunk(batch, noise=noise))
+
+
+def test_check_signature_fills_policy_defaults_but_catches_real_differences():
+    """A checkpoint whose policy node left fields at their defaults (the YAML once restated fewer of them)
+    resumes under a config that spells them out; a field that really differs is refused, by name."""
+    from policies.base import hydra_node
+    from policies.checkpoint import check_signature
+    from policies.dp import DPConfig
+
+    full = {"policy": hydra_node(DPConfig), "state_dim": 5}
+    old = {"policy": {k: v for k, v in full["policy"].items() if k not in ("beta_start", "use_state", "clip_sample_range")},
+           "state_dim": 5}
+    check_signature(old, full, "old.pt")  # same head
+    changed = {"policy": {**full["policy"], "horizon": 32}, "state_dim": 5}
+    with pytest.raises(ValueError, match="policy.horizon: 16 vs 32"):
+        check_signature(old, changed, "old.pt")

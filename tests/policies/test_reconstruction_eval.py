@@ -65,7 +65,7 @@ def test_cli_refuses_a_missing_model(tmp_path, capsys):
 
 
 def test_scale_error_by_rotation_bins_a_hand_made_result():
-    from study.report import scale_by_rotation_markdown
+    from study.report.reconstruction import scale_by_rotation_markdown
 
     # two cells, three samples of two views each: rotation errors 1, 4 and 30 degrees
     result = {"per_task_region": {

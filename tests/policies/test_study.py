@@ -1,20 +1,41 @@
-"""The study runner: a cell trains, evaluates itself into its results file, is skipped once done,
-and a cell killed after training resumes into its evaluation without training again."""
+"""The study layer: its rows are configs (configs/row/) that compose with train.py's; the grid runner (a cell
+trains, evaluates itself into its results file, is skipped once done, and a cell killed after training resumes
+into its evaluation without training again); ``python -m study <tool>`` and its refusals; the diagnosis scripts."""
 
 from __future__ import annotations
 
 import json
+import re
+import subprocess
+import sys
 
 import pytest
+from conftest import REPO, compose_train
 
 from study.grid import StudyCell, curve_file, grid, main, run_curves, run_study
+
+# The study's rows as train.py overrides, as the grid ran them before they became configs/row/ files: each row
+# file must train exactly this (same config hash), with this label.
+OLD_ROWS = {
+    "dp_none": ("policy=dp", "preprocess=none"),
+    "dp_argus": ("policy=dp", "preprocess=argus"),
+    "dp_kyc": ("policy=dp", "preprocess=kyc"),
+    "dp_kyc_absolute": ("policy=dp", "preprocess=kyc", "policy.action_mode=absolute"),
+    "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
+    "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),
+    "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
+    "dp_argus_vggt": ("policy=dp", "preprocess=argus", "reconstruction=vggt", "reconstruction.weights=checkpoints/vggt_bench",
+                      "reconstruction.image_width=null"),
+    "dda_none": ("policy=dda", "preprocess=none"),
+    "dda_argus": ("policy=dda", "preprocess=argus"),
+}
 
 
 def test_grid_order_and_bad_names():
     cells = grid(["pick_place"], ["fixed", "diverse"], ["dp_none", "dp_argus"], [0, 1])
     assert len(cells) == 8 and cells[0] == StudyCell("pick_place", "fixed", "dp_none", 0)
     assert {c.seed for c in cells[:4]} == {0}  # seed-major: a partial study is a complete table
-    with pytest.raises(ValueError, match="methods must be among"):
+    with pytest.raises(ValueError, match="methods must be among the study rows"):
         grid(["pick_place"], ["fixed"], ["dp_foo"], [0])
     with pytest.raises(ValueError, match="regimes must be among"):
         grid(["pick_place"], ["sideways"], ["dp_none"], [0])
@@ -84,8 +105,143 @@ def test_dda_cells_train_with_the_dda_recipe_on_the_same_data():
 
     cell = StudyCell("pick_place", "diverse", "dda_argus", 0)
     cmd = cell.command("cpu", "outputs/study", "results")
-    assert "experiment=cpu_dda" in cmd and "policy=dda" in cmd and "preprocess=argus" in cmd
+    assert "experiment=cpu_dda" in cmd and "row=dda_argus" in cmd and "method=dda_argus" in cmd
+    assert not any(a.startswith(("policy=", "preprocess=")) for a in cmd)  # the row file selects them
     assert StudyCell("pick_place", "diverse", "dp_argus", 0).experiment("cpu") == "cpu"
     assert experiment_dataset_root("cpu_dda", "pick_place", "diverse") == experiment_dataset_root("cpu", "pick_place", "diverse")
     assert StudyCell("pick_place", "diverse", "dda_none", 0, demos=25).dataset_overrides("cpu")[1] == \
         "dataset.root=data/bench_pick_place_diverse_cpu64_25demos"
+
+
+def test_every_row_file_composes_into_the_training_it_names():
+    """configs/row/<name>.yaml under train.py's config (Hydra compose): the head and preprocessing it selects, its
+    method name and label; the same config hash as the row's old overrides (the row: block is not training)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf, open_dict
+
+    from policies.checkpoint import config_hash
+    from study import rows as study_rows
+
+    rows = study_rows.rows()
+    assert set(rows) == set(OLD_ROWS)
+    assert [r.order for r in rows.values()] == sorted(r.order for r in rows.values())  # table order
+    assert study_rows.default_methods() == ("dp_argus", "dp_none", "dp_kyc", "dp_vista_depth")
+    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+        plain = compose("train", overrides=["experiment=cpu"])
+        assert "row" not in plain and plain.method is None  # train.yaml composes without a row, as before
+        for name, row in rows.items():
+            exp = f"experiment={row.experiment('cpu')}"
+            cfg = compose("train", overrides=[exp, f"row={name}"], return_hydra_config=True)
+            old = compose("train", overrides=[exp, *OLD_ROWS[name], f"method={name}"])
+            assert cfg.method == name and cfg.row.label == row.label and row.label
+            choices = cfg.hydra.runtime.choices
+            assert (f"policy={choices.policy}", f"preprocess={choices.preprocess}") == OLD_ROWS[name][:2] and row.head == choices.policy
+            assert row.experiment("cpu") == ("cpu" if row.head == "dp" else "cpu_dda")
+            with open_dict(cfg):
+                del cfg["hydra"]
+            assert config_hash(OmegaConf.to_container(cfg)) == config_hash(OmegaConf.to_container(old)), name
+        kyc = compose("train", overrides=["experiment=cpu", "row=dp_kyc_absolute", "preprocess=none"], return_hydra_config=True)
+    assert kyc.hydra.runtime.choices.preprocess == "none" and kyc.policy.action_mode == "absolute"  # the command line still wins
+
+
+def test_a_row_file_without_its_block_or_name_is_refused(tmp_path):
+    from study.rows import load_rows
+
+    (tmp_path / "dp_x.yaml").write_text("method: dp_y\nrow: {label: X, order: 1, head: dp}\n")
+    with pytest.raises(ValueError, match="dp_x.yaml: a study row must set method: dp_x"):
+        load_rows(tmp_path)
+    (tmp_path / "dp_x.yaml").write_text("method: dp_x\nrow: {label: X, head: dp}\n")
+    with pytest.raises(ValueError, match=r"missing \['order'\]"):
+        load_rows(tmp_path)
+    (tmp_path / "dp_x.yaml").write_text("method: dp_x\nrow: {label: X, order: 2, head: dda}\n")
+    (tmp_path / "dp_w.yaml").write_text("method: dp_w\nrow: {label: W, order: 1, head: dp, default: true}\n")
+    rows = load_rows(tmp_path)
+    assert list(rows) == ["dp_w", "dp_x"] and rows["dp_x"].experiment("smoke") == "smoke_dda" and rows["dp_w"].default
+
+
+BAD_VALUES = {"run": ["seeds=x"], "report": ["study", "results_dir=/nonexistent/results"],
+              "offline": ["checkpoint=x.pt", "root=y", "frames=many"], "reconstruction": ["layouts=many"],
+              "figures": ["task=fly"], "stem-probe": ["frames=0"]}
+
+
+@pytest.mark.parametrize("tool", sorted(BAD_VALUES))
+def test_each_tool_refuses_a_bad_argument_with_one_line(tool, capsys):
+    """``python -m study <tool>``: an unknown key, a missing '=', a bad value -> exit 2, one ``error:`` line."""
+    from study.__main__ import TOOLS, main as study_main
+
+    assert set(BAD_VALUES) == set(TOOLS)
+    for args, says in ((["colour=red"], "unknown option 'colour'"), (["noequals"], "key=value"), (BAD_VALUES[tool], None)):
+        assert study_main([tool, *args]) == 2, args
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and err.count("\n") == 1, (args, err)
+        assert says is None or says in err
+    assert study_main(["help", tool]) == 0 and "python -m study" in capsys.readouterr().out
+
+
+def test_python_m_study_lists_the_tools_and_the_module_spellings_still_run(monkeypatch, capsys):
+    import runpy
+
+    from study.__main__ import TOOLS, main as study_main
+
+    listed = subprocess.run([sys.executable, "-m", "study"], capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert listed.returncode == 0 and [ln.split()[0] for ln in listed.stdout.splitlines()[2:]] == list(TOOLS)
+    assert study_main(["nope"]) == 2
+    assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe; " \
+        "got 'nope' (python -m study lists them)\n"
+    monkeypatch.setattr(sys, "argv", ["study.report", "colour=red"])  # python -m study.report colour=red: a thin alias
+    with pytest.raises(SystemExit) as e:
+        runpy.run_module("study.report", run_name="__main__")
+    assert e.value.code == 2 and "expected one of out, readme, results_dir" in capsys.readouterr().err
+
+
+def test_readme_block_keeps_its_marker_and_refuses_a_file_without_one(tmp_path):
+    from study.report.readme import rewrite_block
+
+    f = tmp_path / "README.md"
+    f.write_text("a\n<!-- study:start (python -m study.report study) -->\nold\n<!-- study:end -->\nb\n")
+    rewrite_block(f, "| new |")
+    assert f.read_text() == "a\n<!-- study:start (python -m study.report study) -->\n| new |\n<!-- study:end -->\nb\n"
+    f.write_text("no markers\n")
+    with pytest.raises(ValueError, match="must hold the markers"):
+        rewrite_block(f, "x")
+
+
+def test_the_diagnosis_scripts_agree_on_their_paths():
+    """retrain_and_score.sh writes the run stem_probe reads by default, and the result files committed beside
+    the diagnosis README; the READMEs name the scripts where they are."""
+    from study.diagnosis.stem_probe import ARGS
+
+    sh = (REPO / "study" / "diagnosis" / "retrain_and_score.sh").read_text()
+    run_dir = re.search(r"^R=(\S+)$", sh, re.M).group(1)
+    results = re.search(r"^D=(\S+)$", sh, re.M).group(1)
+    assert ARGS["checkpoint"] == f"{run_dir.replace('$row', 'dp_kyc_absolute')}/checkpoints/last.pt"
+    assert ARGS["out"] == f"{results}/stem_probe.txt" and (REPO / ARGS["out"]).is_file()
+    written = set(re.findall(r"\$D/(\$\{row\}_\S+?\.json)", sh))
+    names = {w.replace("${row}", row).replace("$starts", st) for w in written for row in ("dp_none", "dp_kyc_absolute")
+             for st in ("true", "false")}
+    assert len(names) == 2 * 6 and all((REPO / results / n).is_file() for n in names), sorted(names)
+    for readme in (REPO / "results" / "diagnosis").glob("*/README.md"):
+        text = readme.read_text()
+        assert "python -m study.grid" not in text and "python -m study.offline" not in text, readme
+        assert "results/diagnosis/kyc_fixed/retrain_and_score.sh" not in text, readme
+
+
+def test_stem_probe_splits_a_kyc_stem(bench_dataset_root, tmp_path, one_thread):
+    """A KYC head trained one step through ``row=dp_kyc_absolute``: in the fixed regime its rays are the same in
+    every frame, so their part of the stem response does not vary across frames; the RGB part does."""
+    from policies.evaluation import load_policy
+    from policies.training import train
+    from study.diagnosis.stem_probe import main as probe_main, stem_probe
+
+    out = train(compose_train(["experiment=smoke", "row=dp_kyc_absolute", "dataset=bench", f"dataset.root={bench_dataset_root}",
+                               "steps=1", "progress=false", f"output_dir={tmp_path}"]))
+    policy, _ = load_policy(out["checkpoint"])
+    assert policy.config.action_mode == "absolute"
+    lines = stem_probe(policy, bench_dataset_root, frames=8)
+    assert len(lines) == 2 and lines[0].startswith("camera 0: |W_rgb| ")
+    ray = [float(x) for x in re.findall(r"across-frame var rgb \S+ ray (\S+)$", "\n".join(lines), re.M)]
+    rgb = [float(x) for x in re.findall(r"across-frame var rgb (\S+) ray", "\n".join(lines))]
+    assert ray == [0.0, 0.0] and min(rgb) > 0
+    dest = tmp_path / "probe.txt"
+    assert probe_main([f"checkpoint={out['checkpoint']}", f"root={bench_dataset_root}", "frames=8", f"out={dest}"]) == 0
+    assert dest.read_text().splitlines()[0].split(";")[0] == lines[0].split(";")[0]

@@ -37,6 +37,8 @@ def test_resume_reproduces_the_loss_curve(synthetic_data_dir, tmp_path):
     assert load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")["step"] == 4
     train(smoke(synthetic_data_dir, tmp_path / "cut", *common, "save_freq=4", "resume=true"))
     assert losses(tmp_path / "cut") == losses(tmp_path / "full") == full["losses"]
+    # the curve being reproduced is a real one: finite, and falling over these 10 steps (1.15 -> 1.02 here)
+    assert np.isfinite(full["losses"]).all() and np.mean(full["losses"][-3:]) < np.mean(full["losses"][:3]), full["losses"]
     a = load_checkpoint(tmp_path / "full" / "checkpoints" / "last.pt")
     b = load_checkpoint(tmp_path / "cut" / "checkpoints" / "last.pt")
     for k in a["model"]:
@@ -46,7 +48,8 @@ def test_resume_reproduces_the_loss_curve(synthetic_data_dir, tmp_path):
 
 
 def test_checkpoint_contents_and_atomic_write(synthetic_data_dir, tmp_path):
-    train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2"))
+    out = train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2"))
+    assert len(out["losses"]) == 2 and np.isfinite(out["losses"]).all() and min(out["losses"]) > 0, out["losses"]
     ck = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert {"model", "optimizer", "scheduler", "ema", "rng", "signature", "config", "epoch", "batch_in_epoch"} <= set(ck)
     assert ck["step"] == 2 and ck["signature"]["preprocess"]["_target_"] == "policies.preprocess.NonePreprocess"
@@ -135,7 +138,7 @@ def test_eval_refuses_a_checkpoint_of_another_layout(synthetic_data_dir, tmp_pat
 
 def test_wandb_logger_disabled_mode(synthetic_data_dir, tmp_path):
     out = train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2", "logger=wandb", "logger.mode=disabled", "log_freq=1"))
-    assert len(out["losses"]) == 2
+    assert len(out["losses"]) == 2 and np.isfinite(out["losses"]).all() and min(out["losses"]) > 0, out["losses"]
     with pytest.raises(ValueError, match=r"logger.mode must be 'online', 'offline' or 'disabled'; got 'sometimes'"):
         train(smoke(synthetic_data_dir, tmp_path / "b", "preprocess=none", "steps=1", "logger=wandb", "logger.mode=sometimes"))
 
@@ -247,6 +250,7 @@ def test_cpu_recipe_generates_its_dataset(tmp_path):
                          "progress=false", f"output_dir={tmp_path / 'run'}"])
     out = train(cfg)
     assert (root / "meta" / "info.json").is_file() and len(out["losses"]) == 2
+    assert np.isfinite(out["losses"]).all() and min(out["losses"]) > 0, out["losses"]
     assert json.loads((root / "meta" / "argus_bench.json").read_text())["config"]["image_size"] == 32
 
 

@@ -25,6 +25,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from argus.geometry import invert_rigid
+from argus.schema import K_key, T_key, cameras_in, depth_key, image_key
 from argus.models.vggt.pose_encoding import argus_to_vggt_intrinsics
 
 __all__ = ["MultiViewFrames", "resample_views"]
@@ -127,8 +128,8 @@ class MultiViewFrames(torch.utils.data.Dataset):
             raise ValueError(f"roots: {str(root)!r} is not a LeRobot dataset (no meta/info.json)")
         ds = LeRobotDataset("argus/vggt_train", root=root, depth_output_unit="m")
         feats = ds.meta.features
-        cams = sorted(k.split(".", 2)[2] for k in feats if k.startswith("observation.images."))
-        need = {c: [f"observation.depth.{c}", f"camera.{c}.K", f"camera.{c}.T_world_cam"] for c in cams}
+        cams = cameras_in(feats)
+        need = {c: [depth_key(c), K_key(c), T_key(c)] for c in cams}
         missing = sorted({k for c in cams for k in need[c] if k not in feats})
         if missing:
             raise ValueError(f"dataset {root} lacks {missing}: VGGT training needs RGB, depth maps and calibration per "
@@ -143,15 +144,15 @@ class MultiViewFrames(torch.utils.data.Dataset):
         rows = rows[::stride]
         from argus.io import read_frames
 
-        cols = read_frames(ds, [k for c in cams for k in (f"observation.images.{c}", *need[c])], rows)  # PNG or video
+        cols = read_frames(ds, [k for c in cams for k in (image_key(c), *need[c])], rows)  # PNG or video
         out: dict = {"n": len(rows), "cameras": cams, "root": str(root)}
-        img = np.stack([np.asarray(cols[f"observation.images.{c}"]) for c in cams], 1)  # [N, V, H, W, 3] uint8
-        dep = np.stack([np.asarray(cols[f"observation.depth.{c}"]).reshape(len(rows), *img.shape[2:4]) for c in cams], 1)
+        img = np.stack([np.asarray(cols[image_key(c)]) for c in cams], 1)  # [N, V, H, W, 3] uint8
+        dep = np.stack([np.asarray(cols[depth_key(c)]).reshape(len(rows), *img.shape[2:4]) for c in cams], 1)
         out["images"] = torch.from_numpy(np.ascontiguousarray(img))
         out["depth"] = torch.from_numpy(np.ascontiguousarray(dep, dtype=np.float32))
-        out["K"] = torch.from_numpy(np.stack([np.asarray(cols[f"camera.{c}.K"], np.float32) for c in cams], 1)).reshape(-1, len(cams), 3, 3)
+        out["K"] = torch.from_numpy(np.stack([np.asarray(cols[K_key(c)], np.float32) for c in cams], 1)).reshape(-1, len(cams), 3, 3)
         out["T_world_cam"] = torch.from_numpy(
-            np.stack([np.asarray(cols[f"camera.{c}.T_world_cam"], np.float32) for c in cams], 1)).reshape(-1, len(cams), 4, 4)
+            np.stack([np.asarray(cols[T_key(c)], np.float32) for c in cams], 1)).reshape(-1, len(cams), 4, 4)
         return out
 
     def set_epoch(self, epoch: int) -> None:

@@ -8,9 +8,12 @@ tiny reference to the 1B model), from scratch or from weights, parts frozen by `
 module names (the official fine-tuning default freezes ``*aggregator*``). The official losses
 (:mod:`training.vggt.losses`), AdamW with linear warm-up and cosine decay, per-module gradient
 clipping (aggregator, camera, depth, point: each at ``optim.grad_clip``), bf16 autocast of the
-aggregator on CUDA, optional EMA. Every ``save_freq`` steps an atomic checkpoint; ``resume=true``
+aggregator on CUDA, optional EMA (:class:`training.engine.EMA`, the policy trainer's: decay
+``min((1 + s) / (10 + s), ema.decay)`` after ``s`` updates, or with ``+ema.warmup=true`` the
+``1 - (1 + s) ** -ema.power`` warm-up). Every ``save_freq`` steps an atomic checkpoint; ``resume=true``
 continues exactly (data order and augmentation are functions of (seed, epoch, index); the RNG,
-optimizer, scheduler and EMA states are restored). At the end the model (EMA if enabled) is exported
+optimizer, scheduler and EMA states are restored; :mod:`training.engine` holds the checkpoint, schedule,
+EMA and metrics-log code both trainers share). At the end the model (EMA if enabled) is exported
 to ``<output_dir>/export``: ``config.json`` + ``model.safetensors`` + ``argus_vggt.json`` (the input
 size), which ``argus.reconstruction.VGGTReconstruction("<dir>")`` loads strictly. Held-out episodes
 (every ``data.holdout_every``-th) are evaluated (:func:`evaluate`) into ``eval.json``.
@@ -21,7 +24,6 @@ from __future__ import annotations
 import fnmatch
 import json
 import logging
-import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -33,13 +35,16 @@ from torch import Tensor, nn
 
 from argus.cli import run
 from argus.geometry import rotation_angle_deg
-from argus.io import atomic_torch_save, atomic_write_text, json_hash
+from argus.io import atomic_write_text, json_hash
 from argus.models.vggt.config import VGGTConfig
-from training.vggt.data import MultiViewFrames
 from argus.models.vggt.loading import EXPORT_META
-from training.vggt.losses import VGGTLoss
 from argus.models.vggt.model import VGGT
 from argus.models.vggt.pose_encoding import pose_encoding_to_extri_intri
+from training.engine import (
+    EMA, MetricsLog, load_checkpoint, lr_schedule, restore_training_state, save_checkpoint, seed_everything, training_state,
+)
+from training.vggt.data import MultiViewFrames
+from training.vggt.losses import VGGTLoss
 
 __all__ = ["CHECKPOINT_FORMAT", "EXPORT_META", "build_model", "evaluate", "export_model", "finetune", "freeze_modules"]
 
@@ -85,15 +90,6 @@ def freeze_modules(model: nn.Module, patterns: Sequence[str]) -> list[str]:
     for n in frozen:
         model.get_submodule(n).requires_grad_(False)
     return sorted(frozen)
-
-
-def _lr_lambda(warmup: int, total: int, floor: float):
-    def f(step: int) -> float:
-        if step < warmup:
-            return floor + (1 - floor) * (step + 1) / warmup
-        prog = (step - warmup) / max(1, total - warmup)
-        return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(1.0, prog)))
-    return f
 
 
 def _collate(items: list[dict[str, Tensor]]) -> dict[str, Tensor]:
@@ -198,7 +194,7 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
     held = [s[1] for s in splits]
     val_set = MultiViewFrames(roots, episodes=held, augment=False, **common) if any(held) else None
 
-    torch.manual_seed(seed)
+    seed_everything(seed)
     model = build_model(m["config"], m.get("weights")).to(dev)
     frozen = freeze_modules(model, list(m.get("freeze") or []))
     params = [p for p in model.parameters() if p.requires_grad]
@@ -206,12 +202,11 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
         raise ValueError(f"model.freeze {list(m.get('freeze') or [])} leaves nothing to train")
     opt = torch.optim.AdamW(params, lr=float(o["lr"]), weight_decay=float(o["weight_decay"]), betas=tuple(o.get("betas", (0.9, 0.999))))
     warm = int(round(float(o["warmup_fraction"]) * steps))
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_lambda(max(1, warm), steps, float(o["lr_floor"]) / float(o["lr"])))
-    ema = None
-    if cfg.get("ema", {}).get("enabled"):
-        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
-
-        ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(float(cfg["ema"]["decay"])), use_buffers=True)
+    # linear warm-up from lr / warm (the first step trains), cosine decay to lr_floor
+    sched = lr_schedule(opt, "cosine", max(1, warm), steps, float(o["lr_floor"]) / float(o["lr"]), first_step_trains=True)
+    e = cfg.get("ema") or {}
+    ema = EMA(params, decay=float(e["decay"]), use_ema_warmup=bool(e.get("warmup", False)),
+              power=float(e.get("power", 2 / 3))) if e.get("enabled") else None
     loss_fn = VGGTLoss(**dict(cfg.get("loss") or {}))
     heads = tuple(h for h, w in (("camera", loss_fn.camera_weight), ("depth", loss_fn.depth_weight), ("point", loss_fn.point_weight)) if w)
     groups = {g: [p for n, p in model.named_parameters() if p.requires_grad and n.startswith(g + ".")] for g in CLIP_GROUPS}
@@ -219,11 +214,10 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
     ckpt_path = out_dir / "checkpoints" / "last.pt"
     model_cfg = model.config.to_dict()
     step, epoch, batch_in_epoch, seconds = 0, 0, 0, 0.0
-    metrics = out_dir / "metrics.jsonl"
-    if cfg.get("resume") and ckpt_path.exists():
-        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if ck.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"checkpoint {ckpt_path} is not a VGGT fine-tuning checkpoint ({ck.get('format')!r})")
+    metrics = MetricsLog(out_dir / "metrics.jsonl")
+    resumed = bool(cfg.get("resume") and ckpt_path.exists())
+    if resumed:
+        ck = load_checkpoint(ckpt_path, CHECKPOINT_FORMAT, "a VGGT fine-tuning checkpoint")
         if ck.get("run_hash") not in (None, _run_hash(cfg)):
             raise ValueError(f"checkpoint {ckpt_path} was trained with another configuration (data, views, loss, optim, "
                              "batch_size, steps or seed differ); resume needs the same, or use another output_dir")
@@ -232,25 +226,15 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
             raise ValueError(f"checkpoint {ckpt_path} is of another VGGT config (differs in {diff}): "
                              f"{ {k: ck['model_config'].get(k) for k in diff} } vs { {k: model_cfg.get(k) for k in diff} }")
         model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        sched.load_state_dict(ck["scheduler"])
-        if ema is not None and ck.get("ema") is not None:
-            ema.load_state_dict(ck["ema"])
-        step, epoch, batch_in_epoch, seconds = ck["step"], ck["epoch"], ck["batch_in_epoch"], ck.get("seconds", 0.0)
-        torch.set_rng_state(ck["rng"]["torch"])
-        if metrics.exists():  # drop lines past the checkpoint (written after it, before the crash)
-            keep = [ln for ln in metrics.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
-            atomic_write_text("".join(ln + "\n" for ln in keep), metrics)
+        step, epoch, batch_in_epoch = restore_training_state(ck, opt, sched, ema)  # optimizer, scheduler, EMA, RNG
+        seconds = float(ck.get("seconds", 0.0))
         log.info("resumed from %s at step %d", ckpt_path, step)
-    elif metrics.exists():
-        metrics.unlink()
+    metrics.reset(step if resumed else None)  # drop lines past the checkpoint (written after it, before the crash)
 
     def save() -> None:
-        atomic_torch_save({"format": CHECKPOINT_FORMAT, "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
-                           "model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                           "ema": ema.state_dict() if ema is not None else None, "rng": {"torch": torch.get_rng_state()},
-                           "model_config": model_cfg, "run_hash": _run_hash(cfg), "seconds": seconds + time.perf_counter() - t0,
-                           "config": json.loads(json.dumps(cfg, default=str))}, ckpt_path)
+        save_checkpoint(ckpt_path, CHECKPOINT_FORMAT, training_state(step, epoch, batch_in_epoch, model.state_dict(), opt, sched, ema),
+                        model_config=model_cfg, run_hash=_run_hash(cfg), seconds=seconds + time.perf_counter() - t0,
+                        config=json.loads(json.dumps(cfg, default=str)))
 
     log.info("VGGT %.2fM parameters (%.2fM trained; frozen: %s), %d training samples, %s held out", 
              sum(p.numel() for p in model.parameters()) / 1e6, sum(p.numel() for p in params) / 1e6, frozen or "none",
@@ -259,7 +243,7 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
     model.train()
     for n in frozen:  # frozen modules stay in eval mode (the official freeze locks them)
         model.get_submodule(n).eval()
-    with open(metrics, "a") as mf:
+    with metrics:
         while step < steps:
             train_set.set_epoch(epoch)
             batches = _batches(len(train_set), bs, seed, epoch)
@@ -285,11 +269,10 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
             opt.step()
             sched.step()
             if ema is not None:
-                ema.update_parameters(model)
+                ema.step(params)
             step, batch_in_epoch = step + 1, batch_in_epoch + 1
             losses.append(logs["loss"])
-            mf.write(json.dumps({"step": step, "views": S, "lr": sched.get_last_lr()[0], **logs}) + "\n")
-            mf.flush()
+            metrics.write({"step": step, "views": S, "lr": sched.get_last_lr()[0], **logs})
             if step % int(cfg["log_freq"]) == 0:
                 log.info("step %d loss %.4f (camera %.4f, depth conf %.4f)", step, logs["loss"], logs.get("loss_camera", 0),
                          logs.get("loss_conf_depth", 0))
@@ -298,7 +281,9 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
             if cfg.get("stop_after") and step == int(cfg["stop_after"]):  # tests: a run killed after this step
                 save()
                 return {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": model, "stopped": True}
-    final = ema.module if ema is not None else model
+    if ema is not None:  # training is over: the averages replace the weights (no second copy of the model)
+        ema.copy_to(params)
+    final = model
     result: dict[str, Any] = {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": final,
                               "seconds": seconds + time.perf_counter() - t0}
     if val_set is not None and cfg.get("evaluate", True):

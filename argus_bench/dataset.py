@@ -1,0 +1,237 @@
+"""The benchmarks' demonstration writer: expert demonstrations -> a LeRobot v3 dataset, atomically.
+
+Shared by :mod:`argus_bench.tabletop.dataset` and :mod:`argus_bench.metaworld.dataset`; a benchmark brings
+its features (:mod:`argus.schema`), its control rate and a stream of successful demonstrations.
+
+Writing is atomic: episodes go to a hidden sibling directory which is renamed to ``root`` only
+after ``finalize()``. An interrupted run leaves ``root`` untouched (absent, or the previous
+complete dataset); the next run deletes the leftover and restarts cleanly. Every demonstration is a
+pure function of the generation config and its episode index, so a restarted run writes the same
+dataset. ``meta/argus_bench.json`` (:data:`MARKER`), written last, marks a complete dataset and holds
+the generation config and the per-episode seeds and cameras.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from argus.schema import DEPTH_INFO, K_INFO, T_INFO, is_depth_key
+
+MARKER = "meta/argus_bench.json"
+"""Written last into a complete dataset: generation config and per-episode seeds/cameras."""
+
+DEPTH_RANGE_M = (0.05, 6.0)
+"""Depth range of the video format's quantiser (m): the benchmarks' cameras see the table and floor at 0.3-3.3 m."""
+
+
+def episode_seed(seed: int, episode: int, attempt: int) -> int:
+    """Seed of one attempt at one demonstration (independent streams per episode and attempt)."""
+    return int(np.random.SeedSequence([int(seed), 7919, int(episode), int(attempt)]).generate_state(1)[0])
+
+
+def read_marker(root: str | Path) -> dict[str, Any] | None:
+    """The generation summary of a complete dataset at ``root`` (None: absent, incomplete or unreadable)."""
+    p = Path(root) / MARKER
+    if not p.is_file():
+        return None
+    try:
+        return json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def to_lerobot_frame(frame: Mapping[str, np.ndarray], task: str) -> dict[str, Any]:
+    """An env frame (observation + action) -> LeRobot's ``add_frame`` dict (depth ``[H, W, 1]``, the task string)."""
+    out: dict[str, Any] = {k: (v[..., None] if is_depth_key(k) else v) for k, v in frame.items()}
+    out["task"] = task
+    return out
+
+
+def depth_encoder():
+    """LeRobot's depth video encoder over :data:`DEPTH_RANGE_M`."""
+    from lerobot.configs.video import DepthEncoderConfig
+
+    return DepthEncoderConfig(depth_min=DEPTH_RANGE_M[0], depth_max=DEPTH_RANGE_M[1])
+
+
+def default_workers() -> int:
+    """Simulation worker processes by default: cpu_count - 1, at most 4 (0, in-process, on one core)."""
+    n = os.cpu_count() or 1
+    return 0 if n < 2 else min(n - 1, 4)
+
+
+def demo_stream(job: Callable[..., dict[str, Any]], args: Sequence[tuple], workers: int) -> Iterator[dict[str, Any]]:
+    """Yield ``job(*a)`` for every ``a`` in ``args``, in order, simulated in ``workers`` processes (0 = here).
+
+    ``job`` must be a module-level function (spawned workers import it). Closing the generator stops the
+    workers now.
+    """
+    workers = default_workers() if workers < 0 else workers
+    if workers == 0:
+        for a in args:
+            yield job(*a)
+        return
+    import multiprocessing as mp
+    from collections import deque
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: fresh interpreters, so no OpenGL/EGL state is inherited through fork. A worker that dies
+    # raises BrokenProcessPool here instead of hanging (scripts calling generate() need a __main__ guard).
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+    pending: deque = deque()
+    try:
+        nxt = 0
+        while nxt < len(args) or pending:
+            while nxt < len(args) and len(pending) < 2 * workers + 1:  # bounded look-ahead (memory)
+                pending.append(pool.submit(job, *args[nxt]))
+                nxt += 1
+            yield pending.popleft().result()
+    finally:
+        for f in pending:
+            f.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def write_dataset(
+    *,
+    root: str | Path,
+    repo_id: str,
+    fps: int,
+    features: dict[str, dict[str, Any]],
+    robot_type: str,
+    demos: Iterator[dict[str, Any]],
+    episodes: int,
+    config: dict[str, Any],
+    same_keys: Mapping[str, Any],
+    overwrite: bool = False,
+    video: bool = False,
+    image_writer_threads: int = 2,
+    progress: bool = True,
+    desc: str = "",
+    extra: dict[str, Any] | None = None,
+    on_episode: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Write ``episodes`` demonstrations from ``demos`` to a LeRobot dataset at ``root``, atomically.
+
+    Each demonstration is a dict with ``episode``, ``seed``, ``attempt`` (failed expert attempts before
+    it), ``frames`` (env observations + ``action``), ``cameras`` and ``instruction``. ``config`` (the
+    generation config) is stored in the summary; an existing complete dataset whose config matches it on
+    ``same_keys`` (key -> default when the stored config lacks it) is kept as it is unless ``overwrite``.
+    ``extra`` is merged into the summary (``meta/argus_bench.json``), which is returned.
+    ``on_episode(i)`` is called after episode ``i`` is saved (progress hooks, interruption tests).
+    """
+    import logging
+
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)  # torchcodec/ffmpeg probe noise
+    import datasets
+    from lerobot.datasets import LeRobotDataset
+    from tqdm import tqdm
+
+    import multiprocessing as mp
+
+    if getattr(mp.current_process(), "_inheriting", False):  # a spawn worker importing an unguarded script
+        raise RuntimeError(
+            "generate() ran while a worker process was importing the main module: put the calling code under "
+            "`if __name__ == '__main__':` (or pass workers=0)"
+        )
+    datasets.disable_progress_bars()
+    root = Path(root).expanduser().resolve()
+    done = read_marker(root)
+    if root.exists():
+        stored = (done or {}).get("config", {})
+        same = done is not None and all(stored.get(k, d) == config.get(k) for k, d in same_keys.items())
+        if same and not overwrite:
+            print(f"{root} already holds this complete dataset; nothing to do (overwrite=true to regenerate)")
+            if hasattr(demos, "close"):
+                demos.close()
+            return done  # type: ignore[return-value]
+        if not overwrite:
+            raise ValueError(
+                f"root {root} exists and holds a different or incomplete dataset; pass overwrite=true or another root"
+            )
+    tmp = root.parent / f".{root.name}.incomplete"
+    if tmp.exists():
+        print(f"removing the leftover of an interrupted run: {tmp}")
+        shutil.rmtree(tmp)
+    root.parent.mkdir(parents=True, exist_ok=True)
+
+    ds = LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=fps,
+        features=features,
+        root=tmp,
+        robot_type=robot_type,
+        use_videos=bool(video),
+        image_writer_threads=image_writer_threads,
+        **({"depth_encoder": depth_encoder()} if video else {}),
+    )
+    t0 = time.perf_counter()
+    episodes_meta, failures, frames_total, instruction = [], 0, 0, ""
+    try:
+        bar = tqdm(total=episodes, desc=desc, unit="demo", disable=not progress)
+        for demo in demos:
+            instruction = demo["instruction"]
+            for fr in demo["frames"]:
+                ds.add_frame(to_lerobot_frame(fr, instruction))
+            ds.save_episode()
+            n = len(demo["frames"])
+            frames_total += n
+            failures += demo["attempt"]
+            episodes_meta.append({k: demo[k] for k in ("episode", "seed", "attempt", "cameras")} | {"length": n})
+            bar.update(1)
+            bar.set_postfix(frames=frames_total, expert_failures=failures)
+            if on_episode is not None:
+                on_episode(demo["episode"])
+        bar.close()
+        ds.finalize()
+    except BaseException:
+        if hasattr(demos, "close"):
+            demos.close()  # stops the simulation workers now
+        try:
+            ds.finalize()
+        except Exception:  # noqa: BLE001 - the temp dir is discarded anyway
+            pass
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    elapsed = time.perf_counter() - t0
+    summary = {
+        "config": config | {"repo_id": repo_id, "root": str(root)},
+        "fps": fps,
+        "instruction": instruction,
+        "frames": frames_total,
+        "expert_failures": failures,
+        "seconds": elapsed,
+        "episodes": episodes_meta,
+        "conventions": {"T_world_cam": T_INFO.format(frame="robot base frame"), "K": K_INFO, "depth": DEPTH_INFO},
+        **(extra or {}),
+    }
+    (tmp / MARKER).write_text(json.dumps(summary, indent=1))
+    if root.exists():  # overwrite=true: swap in the new copy, then drop the old one
+        old = root.parent / f".{root.name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(root, old)
+        os.replace(tmp, root)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, root)
+    return summary
+
+
+def load_dataset(root: str | Path, repo_id: str | None = None, **kwargs: Any):
+    """Open a benchmark dataset offline with depth in metres (``LeRobotDataset(..., depth_output_unit="m")``)."""
+    from lerobot.datasets import LeRobotDataset
+
+    root = Path(root)
+    if repo_id is None:
+        info = read_marker(root)
+        repo_id = (info or {}).get("config", {}).get("repo_id") or "argus/bench"
+    kwargs.setdefault("depth_output_unit", "m")
+    return LeRobotDataset(repo_id, root=root, **kwargs)

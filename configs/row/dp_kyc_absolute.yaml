@@ -1,0 +1,16 @@
+# @package _global_
+# Study row dp_kyc_absolute: Diagnosis: KYC's rays with DP's absolute actions (results/diagnosis/kyc_fixed/).
+#   python train.py experiment=cpu row=dp_kyc_absolute dataset.task=pick_place dataset.regime=fixed seed=0
+#   python -m study run methods=dp_kyc_absolute
+defaults:
+  - override /policy: dp
+  - override /preprocess: kyc
+
+method: dp_kyc_absolute
+policy:
+  action_mode: absolute         # KYC's rays with DP's actions
+row:                            # read by study/ (grid and tables), not by training
+  label: "DP + KYC rays, absolute actions (diagnosis)"
+  order: 70
+  head: dp                      # recipe: experiment=<experiment> (cpu)
+  default: false

@@ -1,0 +1,88 @@
+"""A train.py run as a LeRobot ``pretrained_model/`` folder, beside its ``checkpoints/``.
+
+``<run>/pretrained_model/`` holds ``config.json`` (the head's config: hyper-parameters, the preprocessing's
+Hydra node, features), ``model.safetensors`` (the EMA weights when the run keeps an EMA, which evaluation
+uses by default; without the frozen reconstruction, rebuilt from the config) and the processor pipelines'
+JSON / safetensors files. ``DiffusionPolicyHead.from_pretrained(dir)``, ``eval.py policy_path=<dir>``,
+``lerobot-eval --policy.path=<dir>`` and ``lerobot-train --policy.path=<dir>`` load it.
+
+The folder is written to a temporary sibling and swapped in with ``os.replace``, so a crash leaves the
+previous complete folder (or, between the two renames, its ``.old`` sibling), never a torn one.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from torch import Tensor, nn
+
+from policies.checkpoint import policy_state_dict
+
+__all__ = ["ema_state_dict", "export_pretrained"]
+
+
+def ema_state_dict(policy: nn.Module, ema: Any | None, params: Sequence[nn.Parameter] | None = None) -> dict[str, Tensor]:
+    """The policy's state dict (frozen reconstruction left out) with its trainable parameters replaced by the
+    EMA's shadow copies (diffusers ``EMAModel`` over ``params``, default: the trainable parameters, in order)."""
+    sd = policy_state_dict(policy)
+    if ema is None:
+        return sd
+    names = [n for n, p in policy.named_parameters() if p.requires_grad]
+    params = list(params) if params is not None else [p for p in policy.parameters() if p.requires_grad]
+    shadow = list(ema.shadow_params)
+    if len(shadow) != len(params) or len(names) != len(params):
+        raise ValueError(f"ema holds {len(shadow)} tensors for {len(params)} trainable parameters ({len(names)} named)")
+    for n, p, s in zip(names, params, shadow):
+        if s.shape != p.shape:
+            raise ValueError(f"ema tensor for {n} must be {list(p.shape)}; got {list(s.shape)}")
+        sd[n] = s.detach()
+    return sd
+
+
+def export_pretrained(policy: nn.Module, out_dir: str | Path, ema: Any | None = None,
+                      params: Sequence[nn.Parameter] | None = None) -> Path:
+    """Write ``policy`` (EMA weights when ``ema`` is given) as a LeRobot ``pretrained_model`` folder at ``out_dir``."""
+    from policies.base import ArgusPolicyMixin
+    from policies.processor import make_argus_pre_post_processors
+
+    if not isinstance(policy, ArgusPolicyMixin):
+        raise ValueError(f"policy must be an argus_dp / argus_dda head; got {type(policy).__name__}")
+    if not isinstance(policy.config.preprocess, Mapping):  # a head built from a bare module cannot be rebuilt
+        raise ValueError("policy.config.preprocess must hold the preprocessing's Hydra node (policies.build sets it); "
+                         f"got {policy.config.preprocess!r}")
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    old = out.with_name(f".{out.name}.old-{os.getpid()}")
+    for p in (tmp, old):
+        shutil.rmtree(p, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        policy.save_pretrained(tmp, state_dict=ema_state_dict(policy, ema, params))
+        pre, post = make_argus_pre_post_processors(policy.config)
+        pre.save_pretrained(tmp)
+        post.save_pretrained(tmp)
+        _fsync_tree(tmp)
+        if out.exists():
+            os.replace(out, old)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+    return out
+
+
+def _fsync_tree(root: Path) -> None:
+    for p in root.iterdir():
+        with open(p, "rb") as f:
+            os.fsync(f.fileno())
+    fd = os.open(root, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -1,0 +1,112 @@
+"""The study's figures (matplotlib, headless): success per region, learning curves, success vs demonstrations.
+One panel per (task, regime); a method keeps its colour and its table label (:func:`study.rows.label`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from argus_bench.tabletop.cameras import REGIONS
+from study.report.cells import Cell, Curves, summarise
+from study.rows import label, order_key
+
+__all__ = ["curves_figure", "demos_figure", "study_figure"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, out: str | Path, tight: bool = True) -> Path:
+    if tight:
+        fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    _pyplot().close(fig)
+    return out
+
+
+def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
+    """Bar chart: success per region (a)-(e) and the mean, one bar per method, one panel per (task, regime)."""
+    plt = _pyplot()
+    panels = sorted({(c.task, c.regime) for c in cells})
+    if not panels:
+        raise ValueError("cells must hold at least one study result; got none")
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 3.9), squeeze=False)
+    groups = [*REGIONS, "mean"]
+    colour = {m: f"C{i}" for i, m in enumerate(sorted({c.method for c in cells}, key=order_key))}  # same in every panel
+    for ax, (task, regime) in zip(axes[0], panels):
+        rows = summarise([c for c in cells if (c.task, c.regime) == (task, regime)])
+        w = 0.8 / max(len(rows), 1)
+        for i, r in enumerate(rows):
+            vals = [r.rates.get(g, np.nan) for g in REGIONS] + [r.mean]
+            errs = [r.seed_se.get(g, 0.0) for g in REGIONS] + [r.mean_se]
+            x = np.arange(len(groups)) + (i - (len(rows) - 1) / 2) * w
+            ax.bar(x, vals, w, yerr=errs, capsize=2, color=colour[r.method], label=label(r.method))
+        ax.set_xticks(np.arange(len(groups)), [f"({g})" if g != "mean" else "mean" for g in groups])
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("success (%)")
+        ax.set_title(f"{task}, {regime} regime")
+        ax.grid(axis="y", alpha=0.3)
+    handles = {}
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return _save(fig, out, tight=False)
+
+
+def curves_figure(curves: Curves, out: str | Path) -> Path:
+    """Success (mean over the regions) vs dataset passes, one line per method, one panel per (task, regime)."""
+    plt = _pyplot()
+    panels = sorted({(t, r) for t, r, _ in curves})
+    if not panels:
+        raise ValueError("curves must hold at least one learning curve; got none")
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.4), squeeze=False)
+    for ax, (task, regime) in zip(axes[0], panels):
+        for (t, r, m), pts in sorted(curves.items(), key=lambda kv: order_key(kv[0][2])):
+            if (t, r) == (task, regime):
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label(m))
+        for th in (80, 90):
+            ax.axhline(th, color="grey", lw=0.6, ls="--")
+        ax.set_xlabel("dataset passes")
+        ax.set_ylabel("success, mean of (a)-(e) (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title(f"{task}, {regime} regime")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    return _save(fig, out)
+
+
+def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float, float]]], out: str | Path) -> Path:
+    """Mean success over the regions vs the number of demonstrations, one line per method."""
+    plt = _pyplot()
+    panels = sorted({(t, r) for t, r, _ in points})
+    if not panels:
+        raise ValueError("points must hold at least one success-vs-demonstrations curve; got none")
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.4), squeeze=False)
+    for ax, (task, regime) in zip(axes[0], panels):
+        for (t, r, m), pts in sorted(points.items(), key=lambda kv: order_key(kv[0][2])):
+            if (t, r) == (task, regime):
+                ax.errorbar([p[0] for p in pts], [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=2,
+                            label=label(m))
+        ax.set_xscale("log")
+        ns = sorted({p[0] for (t, r, _), pts in points.items() if (t, r) == (task, regime) for p in pts})
+        ax.set_xticks(ns, [str(n) for n in ns])  # the counts themselves, not powers of ten
+        ax.minorticks_off()
+        ax.set_xlabel("demonstrations")
+        ax.set_ylabel("success, mean of (a)-(e) (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title(f"{task}, {regime} regime")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return _save(fig, out)

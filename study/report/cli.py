@@ -1,0 +1,77 @@
+"""``python -m study report``: the study's documents from the committed result files, never typed by hand.
+
+    python -m study report [study] [results_dir=results] [out=docs/results.md] [readme=README.md]
+        every cell file <results_dir>/<task>/<regime>/<method>/seed<S>.json -> docs/results.md (per task and
+        regime: methods x regions, successes averaged over seeds, mean +- s.e. over the five regions, the
+        seeds and training time of each row), the bar chart beside it (results.png), the learning curves and
+        success vs demonstrations when their files exist, the RGB-only VGGT tables (results/vggt_bench/),
+        and the README's headline table between its study markers (readme= to skip)
+    python -m study report table FILE.json ...      one row per results file (eval.py results_file=...)
+    python -m study report offsets FILE.json ...    success vs the cameras' offset from the fixed pair (deg)
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from argus.cli import HELP, parse_kv, run
+from argus.io import atomic_write_text
+from study.report.cells import demos_points, load_cells, load_curves
+from study.report.charts import curves_figure, demos_figure, study_figure
+from study.report.readme import rewrite_block
+from study.report.reconstruction import committed_sha256, reconstruction_markdown
+from study.report.tables import curves_markdown, demos_markdown, headline_markdown, offset_table, report, study_markdown
+
+__all__ = ["main", "study_report"]
+
+STUDY_ARGS = {"results_dir": "results", "out": "docs/results.md", "readme": "README.md"}
+
+
+def study_report(results_dir: str | Path = "results", out: str | Path = "docs/results.md",
+                 readme: str | Path | None = None) -> tuple[Path, Path]:
+    """Write ``out`` (markdown) and ``<out stem>.png`` (the chart; ``_curves`` / ``_demos`` PNGs when those
+    files exist) from the cell files in ``results_dir``; with ``readme``, also rewrite its headline block."""
+    cells = load_cells(results_dir)
+    if not cells:
+        raise ValueError(f"results_dir {str(results_dir)!r} holds no cell files <task>/<regime>/<method>/seed<S>.json")
+    out = Path(out)
+    png = study_figure(cells, out.with_suffix(".png"))
+    md = study_markdown(cells, chart=png.name)
+    curves = load_curves(results_dir)
+    if curves:
+        cpng = curves_figure(curves, out.with_name(out.stem + "_curves.png"))
+        md += "\n" + curves_markdown(curves, cpng.name)
+    demos = demos_points(cells)
+    if demos:
+        dpng = demos_figure(demos, out.with_name(out.stem + "_demos.png"))
+        md += "\n" + demos_markdown(demos, dpng.name)
+    recs = sorted((Path(results_dir) / "vggt_bench").glob("*.json"))
+    if recs:
+        committed = committed_sha256()  # 25 MB hashed once, not per file
+        md += "\n## RGB only: the benchmark's VGGT against sensor depth\n\n" + "\n".join(
+            reconstruction_markdown(r, committed) for r in recs)
+    atomic_write_text(md, out)
+    if readme is not None:
+        rewrite_block(readme, f"{headline_markdown(cells, out.as_posix())}\n\n![success per region]({png.as_posix()})")
+    return out, png
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] and args[0] in HELP:
+        print(__doc__)
+        return 0
+
+    def body() -> None:
+        if args and args[0] in ("table", "offsets"):
+            print((report if args[0] == "table" else offset_table)(args[1:]))
+        elif args and args[0].endswith(".json"):  # the older spelling: results files alone
+            print(report(args))
+        else:
+            kv = parse_kv(args[1:] if args and args[0] == "study" else args, STUDY_ARGS)
+            md, png = study_report(kv["results_dir"], kv["out"], kv["readme"] or None)
+            print(f"wrote {md} and {png}")
+
+    return run(body)
