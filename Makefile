@@ -87,7 +87,7 @@ vggt-bench: $(STAMP)
 	$(PY) -m argus_bench.generate task=stack episodes=200 root=data/vggt_stack_diverse_repose4_cpu64 $(VGGT_DATA)
 	$(PY) -m training.vggt.train vggt_experiment=bench_repose resume=true
 	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench_repose/export checkpoints/vggt_bench
-	$(PY) -m study.reconstruction_eval weights=checkpoints/vggt_bench
+	$(PY) -m study reconstruction weights=checkpoints/vggt_bench
 
 ## The viewpoint study (docs/results.md): every missing cell of the grid trained with experiment=cpu and evaluated
 ## in the five regions (results/<task>/<regime>/<method>/seed<S>.json, commit them), then the tables and chart.

@@ -13,13 +13,14 @@ the generation config and the per-episode seeds and cameras.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -35,6 +36,91 @@ DEPTH_RANGE_M = (0.05, 6.0)
 def episode_seed(seed: int, episode: int, attempt: int) -> int:
     """Seed of one attempt at one demonstration (independent streams per episode and attempt)."""
     return int(np.random.SeedSequence([int(seed), 7919, int(episode), int(attempt)]).generate_state(1)[0])
+
+
+@dataclasses.dataclass
+class GenerateConfig:
+    """The options of every benchmark's generator (``python -m argus_bench.generate benchmark=... key=value``).
+
+    A benchmark subclasses it with its defaults (``task``, ``root``, ...), its :attr:`TASKS` / :attr:`REGIMES`,
+    its :attr:`REPO_PREFIX` and any options of its own (appended after these).
+    """
+
+    TASKS: ClassVar[Sequence[str]] = ()
+    REGIMES: ClassVar[Sequence[str]] = ()
+    REPO_PREFIX: ClassVar[str] = "argus/bench_"
+    """``repo_id`` when none is given: ``<REPO_PREFIX><task>_<regime>``."""
+
+    task: str = ""
+    regime: str = "fixed"
+    episodes: int = 100
+    root: str = ""
+    repo_id: str = ""
+    seed: int = 0
+    image_size: int = 128
+    overwrite: bool = False
+    max_attempts: int = 5
+    workers: int = -1
+    image_writer_threads: int = 2
+    progress: bool = True
+    video: bool = False             # LeRobot's video format: RGB as AV1, depth as lossless 12-bit HEVC (log-quantised)
+
+    def validate(self) -> None:
+        if self.task not in self.TASKS:
+            raise ValueError(f"task must be one of {list(self.TASKS)}; got {self.task!r}")
+        if self.regime not in self.REGIMES:
+            raise ValueError(f"regime must be one of {list(self.REGIMES)}; got {self.regime!r}")
+        if self.episodes < 1:
+            raise ValueError(f"episodes must be >= 1; got {self.episodes}")
+        if not 16 <= self.image_size <= 1024:
+            raise ValueError(f"image_size must be in [16, 1024]; got {self.image_size}")
+        if not self.root:
+            raise ValueError("root must be a directory path; got ''")
+        if self.max_attempts < 1:
+            raise ValueError(f"max_attempts must be >= 1; got {self.max_attempts}")
+
+    @property
+    def resolved_repo_id(self) -> str:
+        return self.repo_id or f"{self.REPO_PREFIX}{self.task}_{self.regime}"
+
+
+OPTIONS_HELP = {
+    "episodes": "number of successful demonstrations",
+    "root": "output directory of the LeRobot dataset (written atomically)",
+    "seed": "base seed; every demonstration is a pure function of (seed, episode index)",
+    "overwrite": "replace an existing dataset at root",
+    "workers": "simulation worker processes (-1: cpu_count - 1, at most 4; 0: simulate in the writer process)",
+    "image_writer_threads": "threads of lerobot's asynchronous image writer",
+    "progress": "show a progress bar",
+    "video": "LeRobot's video format (RGB AV1, depth lossless HEVC) instead of PNG frames",
+}
+"""What the help says of the options every benchmark's :class:`GenerateConfig` has (a benchmark adds its own)."""
+
+
+def generate_help(usage: str, about: Sequence[str], tasks: Sequence[str], regimes: Sequence[str],
+                  config: type[GenerateConfig], descriptions: Mapping[str, str]) -> str:
+    """A benchmark's ``python -m argus_bench.generate benchmark=... help`` page: ``usage``, the ``about`` lines,
+    the ``tasks`` lines, the regimes and every option of ``config`` (``  key=  description [default: value]``,
+    described by ``descriptions``)."""
+    d = config()
+    options = [f"  {f.name + '=':<22} {descriptions.get(f.name, '')} [default: {getattr(d, f.name)!r}]"
+               for f in dataclasses.fields(config)]
+    return "\n".join([usage, "", *about, "", "tasks:", *tasks, "", f"regimes: {', '.join(regimes)}", "",
+                      "options (key=value):", *options])
+
+
+def first_success(record: Callable[[int], tuple[list[dict[str, np.ndarray]], bool]], env: Any, seed: int,
+                  episode: int, max_attempts: int) -> dict[str, Any]:
+    """One successful demonstration for :func:`write_dataset`: ``record(s)`` (frames, success) for the seeds
+    :func:`episode_seed` ``(seed, episode, attempt)`` until it succeeds; ``env``'s cameras and instruction
+    are those of the successful attempt. RuntimeError after ``max_attempts`` failures."""
+    for attempt in range(max_attempts):
+        s = episode_seed(seed, episode, attempt)
+        frames, ok = record(s)
+        if ok:
+            return {"episode": episode, "seed": s, "attempt": attempt, "frames": frames,
+                    "cameras": [dataclasses.asdict(p) for p in env.camera_poses], "instruction": env.instruction}
+    raise RuntimeError(f"the expert failed {max_attempts} times in a row on episode {episode} of {env.task_name}")
 
 
 def read_marker(root: str | Path) -> dict[str, Any] | None:

@@ -38,6 +38,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from argus.schema import IMAGE_PREFIX, image_key, is_depth_key
+
 from argus_bench.tabletop.cameras import REGIONS
 from argus_bench import make_env
 from argus_bench.tabletop.env import TabletopEnv
@@ -76,9 +78,9 @@ def to_policy_observation(
     out: dict[str, Any] = {}
     for k in many[0]:
         t = torch.from_numpy(np.stack([np.ascontiguousarray(o[k]) for o in many]))
-        if k.startswith("observation.images."):
+        if k.startswith(IMAGE_PREFIX):
             t = t.permute(0, 3, 1, 2).float().div_(255.0)
-        elif k.startswith("observation.depth."):
+        elif is_depth_key(k):
             t = t[:, None]
         out[k] = t.to(device)
     out["task"] = [task] * len(many)
@@ -361,7 +363,7 @@ def evaluate_policy(
                     if done[i]:
                         continue
                     if record[i]:
-                        views = [obs[i][f"observation.images.{n}"] for n in CAMERA_NAMES]
+                        views = [obs[i][image_key(n)] for n in CAMERA_NAMES]
                         if canon is not None:
                             views.append(_fit_height(canon[i], envs[i].height))
                         frames[i].append(np.concatenate(views, axis=1))
@@ -377,7 +379,7 @@ def evaluate_policy(
                                  "final_state": [float(x) for x in obs[i]["observation.state"]],
                                  "cameras": [asdict(p) for p in envs[i].camera_poses]})
                 if record[i] and frames[i]:
-                    last = [obs[i][f"observation.images.{n}"] for n in CAMERA_NAMES]
+                    last = [obs[i][image_key(n)] for n in CAMERA_NAMES]
                     if canonical_view is not None:
                         last.append(frames[i][-1][:, 2 * envs[i].width:])
                     frames[i].append(np.concatenate(last, axis=1))

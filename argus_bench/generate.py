@@ -4,8 +4,9 @@
         [seed=0] [image_size=128] [repo_id=...] [overwrite=false]
 
 ``key=value`` arguments (``+key=value`` and ``--key=value`` are accepted too, as Hydra writes them);
-``benchmark=`` picks the benchmark's generator from :data:`BENCHMARKS` (``tabletop``, the only one
-today), whose typed config (:class:`~argus_bench.tabletop.dataset.GenerateConfig`) takes the rest.
+``benchmark=`` picks the benchmark's generator from :data:`BENCHMARKS` (``tabletop``, the default, or
+``metaworld``), whose typed config (:class:`~argus_bench.tabletop.dataset.GenerateConfig`,
+:class:`~argus_bench.metaworld.dataset.GenerateConfig`) takes the rest.
 A bad argument exits with code 2 and one ``error:`` line; ``help`` prints the options.
 """
 
@@ -17,6 +18,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from argus.cli import convert, run, wants_help
+from argus_bench.dataset import OPTIONS_HELP, generate_help
 from argus_bench.tabletop.cameras import REGIMES
 from argus_bench.tabletop.dataset import GenerateConfig, generate
 from argus_bench.tabletop.tasks import TASK_INSTRUCTIONS, TASKS
@@ -46,44 +48,26 @@ BENCHMARKS: dict[str, Callable[[], Benchmark]] = {"tabletop": _tabletop, "metawo
 """``benchmark=`` name -> its generator (a factory, so a benchmark's simulator is imported only when chosen)."""
 
 _HELP_OPTIONS = {
+    **OPTIONS_HELP,
     "task": f"one of {', '.join(TASKS)}",
     "regime": "fixed (two fixed cameras in region (a)) or diverse (a new random pair on the perimeter band per demo)",
-    "episodes": "number of successful demonstrations",
-    "root": "output directory of the LeRobot dataset (written atomically)",
     "repo_id": "dataset repo id stored in the metadata (default argus/bench_<task>_<regime>)",
-    "seed": "base seed; every demonstration is a pure function of (seed, episode index)",
     "image_size": "square image size of both cameras (128 default, 224 possible)",
-    "overwrite": "replace an existing dataset at root",
     "max_attempts": "expert attempts per demonstration before giving up",
-    "workers": "simulation worker processes (-1: cpu_count - 1, at most 4; 0: simulate in the writer process)",
-    "image_writer_threads": "threads of lerobot's asynchronous image writer",
-    "progress": "show a progress bar",
-    "video": "LeRobot's video format (RGB AV1, depth lossless HEVC) instead of PNG frames",
     "repose_every": "k > 0: a new camera pair every k frames (diverse regime; 3D-model training data, not policies)",
 }
 
 
 def help_text() -> str:
-    d = GenerateConfig()
-    lines = [
+    return generate_help(
         "usage: python -m argus_bench.generate [benchmark=tabletop] task=<task> regime=<fixed|diverse> episodes=<N> "
         "root=<dir> [key=value ...]",
-        "",
-        "Writes N scripted-expert demonstrations of a benchmark task as a LeRobot v3 dataset",
-        "(cameras cam0/cam1: RGB, depth, per-frame calibration; state; action; task string).",
-        "",
-        f"benchmarks: {', '.join(BENCHMARKS)} (benchmark=..., default tabletop)",
-        "",
-        "tasks:",
-        *[f"  {t:<12} {TASK_INSTRUCTIONS[t]}" for t in TASKS],
-        "",
-        f"regimes: {', '.join(REGIMES)}",
-        "",
-        "options (key=value):",
-    ]
-    for f in dataclasses.fields(GenerateConfig):
-        lines.append(f"  {f.name + '=':<22} {_HELP_OPTIONS.get(f.name, '')} [default: {getattr(d, f.name)!r}]")
-    return "\n".join(lines)
+        ["Writes N scripted-expert demonstrations of a benchmark task as a LeRobot v3 dataset",
+         "(cameras cam0/cam1: RGB, depth, per-frame calibration; state; action; task string).",
+         "",
+         f"benchmarks: {', '.join(BENCHMARKS)} (benchmark=..., default tabletop)"],
+        [f"  {t:<12} {TASK_INSTRUCTIONS[t]}" for t in TASKS], REGIMES, GenerateConfig, _HELP_OPTIONS,
+    )
 
 
 def _normalise(argv: Sequence[str]) -> list[str]:

@@ -14,6 +14,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from argus.schema import calibration_keys, cameras_in, depth_key, image_key
+
 NEW_ROLLOUT_OPTION = "lerobot_new_rollout"  # lerobot.envs.utils: marks rollout()'s own resets
 
 
@@ -27,14 +29,14 @@ class LeRobotLayout(gym.Wrapper):
         self.depth_scale = 1000.0 if depth_unit == "mm" else 1.0
         self._max_episode_steps = env.max_episode_steps
         src = env.observation_space.spaces
-        cams = [k.split(".", 2)[2] for k in src if k.startswith("observation.images.")]
-        spaces: dict[str, gym.Space] = {"pixels": gym.spaces.Dict({c: src[f"observation.images.{c}"] for c in cams}),
+        cams = cameras_in(src)
+        spaces: dict[str, gym.Space] = {"pixels": gym.spaces.Dict({c: src[image_key(c)] for c in cams}),
                                         "agent_pos": src["observation.state"]}
         for c in cams:
-            if f"observation.depth.{c}" in src:
-                spaces[f"depth.{c}"] = gym.spaces.Box(0.0, np.inf, src[f"observation.depth.{c}"].shape, np.float32)
-            spaces[f"camera.{c}.K"] = src[f"camera.{c}.K"]
-            spaces[f"camera.{c}.T_world_cam"] = src[f"camera.{c}.T_world_cam"]
+            if depth_key(c) in src:
+                spaces[f"depth.{c}"] = gym.spaces.Box(0.0, np.inf, src[depth_key(c)].shape, np.float32)
+            for k in calibration_keys(c):
+                spaces[k] = src[k]
         self.observation_space = gym.spaces.Dict(spaces)
         self.cameras = cams
 
@@ -43,13 +45,13 @@ class LeRobotLayout(gym.Wrapper):
         return self.env.unwrapped.instruction
 
     def _convert(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
-        out: dict[str, Any] = {"pixels": {c: obs[f"observation.images.{c}"] for c in self.cameras},
+        out: dict[str, Any] = {"pixels": {c: obs[image_key(c)] for c in self.cameras},
                                "agent_pos": obs["observation.state"]}
         for c in self.cameras:
-            if f"observation.depth.{c}" in obs:
-                out[f"depth.{c}"] = (obs[f"observation.depth.{c}"] * self.depth_scale).astype(np.float32)
-            out[f"camera.{c}.K"] = obs[f"camera.{c}.K"]
-            out[f"camera.{c}.T_world_cam"] = obs[f"camera.{c}.T_world_cam"]
+            if depth_key(c) in obs:
+                out[f"depth.{c}"] = (obs[depth_key(c)] * self.depth_scale).astype(np.float32)
+            for k in calibration_keys(c):
+                out[k] = obs[k]
         return out
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -22,6 +22,16 @@ MAX_DEPTH = 4.0
 """Depth beyond this range (m), and the sky, is reported as 0 (no measurement)."""
 
 
+def colorize_depth(depth: np.ndarray) -> np.ndarray:
+    """Depth ``[H, W]`` m -> uint8 RGB ``[H, W, 3]`` for pictures (near warm, far cool, no measurement black)."""
+    v = depth[depth > 0]
+    near, far = (np.percentile(v, 1), np.percentile(v, 90)) if v.size else (0.0, 1.0)
+    t = np.clip((depth - near) / max(far - near, 1e-6), 0.0, 1.0) ** 0.7
+    rgb = np.stack([1.0 - t, 0.35 + 0.3 * np.sin(np.pi * t), t], axis=-1)
+    rgb[depth <= 0] = 0.0
+    return (rgb * 255).astype(np.uint8)
+
+
 _LIVE: weakref.WeakSet = weakref.WeakSet()
 _HOOKED = False
 

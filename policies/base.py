@@ -25,7 +25,8 @@ from torch import Tensor, nn
 
 from argus.schema import ACTION, STATE, check_depth_unit, depth_key, image_key
 
-__all__ = ["ArgusPolicyConfig", "ArgusPolicyMixin", "DEFAULT_PREPROCESS", "build_preprocess", "hydra_node", "preprocess_node"]
+__all__ = ["ArgusPolicyConfig", "ArgusPolicyMixin", "DEFAULT_PREPROCESS", "build_preprocess", "hydra_node", "preprocess_node",
+           "with_policy_defaults"]
 
 DEFAULT_PREPROCESS = "argus"
 """The preprocessing of a config that names none: ``configs/preprocess/argus.yaml`` composed for ``dataset=bench``."""
@@ -262,3 +263,19 @@ class ArgusPolicyMixin:
 
         load_weights(model, load_file(model_file, device="cpu"), model_file)
         return model
+
+
+def with_policy_defaults(signature: Mapping[str, Any]) -> dict[str, Any]:
+    """The signature with its ``policy`` node completed by the head config's dataclass defaults: a run started
+    when the YAML restated fewer defaults has the same head as one whose node lists them all."""
+    out = dict(signature)
+    node = out.get("policy")
+    if isinstance(node, Mapping) and isinstance(node.get("_target_"), str):
+        from hydra.utils import get_class
+
+        try:
+            defaults = hydra_node(get_class(node["_target_"]))
+        except Exception:  # noqa: BLE001 - an unknown target compares as it is
+            defaults = {}
+        out["policy"] = {**defaults, **node}
+    return out

@@ -73,28 +73,10 @@ def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [f"{prefix}: {a!r} vs {b!r}"]
 
 
-def _with_policy_defaults(signature: Mapping[str, Any]) -> dict[str, Any]:
-    """The signature with its ``policy`` node completed by the head config's dataclass defaults: a run started
-    when the YAML restated fewer defaults has the same head as one whose node lists them all."""
-    out = dict(signature)
-    node = out.get("policy")
-    if isinstance(node, Mapping) and isinstance(node.get("_target_"), str):
-        from hydra.utils import get_class
-
-        from policies.base import hydra_node
-
-        try:
-            defaults = hydra_node(get_class(node["_target_"]))
-        except Exception:  # noqa: BLE001 - an unknown target compares as it is
-            defaults = {}
-        out["policy"] = {**defaults, **node}
-    return out
-
-
 def check_signature(stored: Mapping[str, Any], current: Mapping[str, Any], path: str | Path) -> None:
-    """ValueError listing what differs between a checkpoint's config and the current one (policy fields left at
-    their defaults compare equal to the defaults spelled out)."""
-    diffs = _diff(_with_policy_defaults(stored), _with_policy_defaults(current))
+    """ValueError listing what differs between a checkpoint's config and the current one (compare the signatures
+    through :func:`policies.base.with_policy_defaults` so that defaults left out equal defaults spelled out)."""
+    diffs = _diff(stored, current)
     if diffs:
         shown = "; ".join(diffs[:6]) + (f"; ... ({len(diffs) - 6} more)" if len(diffs) > 6 else "")
         raise ValueError(f"checkpoint {path} was trained with another config (checkpoint vs now): {shown}. "

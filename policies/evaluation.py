@@ -17,8 +17,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from policies.preprocess import ArgusPreprocess
+from argus.schema import is_depth_key
 from policies.build import rebuild_policy
+from policies.preprocess import ArgusPreprocess
 from policies.checkpoint import (
     atomic_write_text, check_reconstruction, code_version, config_hash, load_checkpoint, load_weights,
 )
@@ -173,7 +174,7 @@ class LeRobotPolicy:
     @torch.no_grad()
     def select_action(self, observation: Mapping[str, Any]) -> torch.Tensor:
         obs = dict(observation)
-        for k in [k for k in obs if k.startswith("observation.depth.")]:
+        for k in [k for k in obs if is_depth_key(k)]:
             obs[k] = obs[k] * self.depth_scale
         return self.post(self.policy.select_action(self.pre(obs)))
 

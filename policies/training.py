@@ -34,6 +34,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
+from policies.base import with_policy_defaults
 from policies.build import _instantiate, build
 from policies.checkpoint import (
     CHECKPOINT_FORMAT, atomic_torch_save, check_signature, code_version, config_hash, load_checkpoint, load_weights,
@@ -137,7 +138,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
         log.warning("resume=true but %s does not exist; starting from scratch", last)
     if resume_from is not None:
         ckpt = load_checkpoint(resume_from, map_location="cpu")
-        check_signature(ckpt["signature"], signature, resume_from)
+        check_signature(with_policy_defaults(ckpt["signature"]), with_policy_defaults(signature), resume_from)
         load_weights(policy, ckpt["model"], resume_from)
         ck_world = int(ckpt.get("world_size", 1))
         if ck_world != dist.world_size:

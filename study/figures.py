@@ -14,6 +14,7 @@ from PIL import Image, ImageDraw
 
 from argus.cli import parse_kv, run_tool, to_int
 from argus_bench.tabletop.cameras import BAND, FIXED_POSES, REGIONS, CameraPose
+from argus_bench.render import colorize_depth
 from argus_bench.tabletop.env import TabletopEnv
 from argus_bench.tabletop.scene import WORKSPACE_CENTER
 
@@ -105,16 +106,6 @@ def top_down(env: TabletopEnv, size: int = 560, samples_per_region: int = 12, se
         stroke_fill=(0, 0, 0, 255),
     )
     return img
-
-
-def colorize_depth(depth: np.ndarray) -> np.ndarray:
-    """Depth ``[H, W]`` m -> uint8 RGB (near = warm, far = cool, no measurement = black)."""
-    v = depth[depth > 0]
-    near, far = (np.percentile(v, 1), np.percentile(v, 90)) if v.size else (0.0, 1.0)
-    t = np.clip((depth - near) / max(far - near, 1e-6), 0.0, 1.0) ** 0.7
-    rgb = np.stack([1.0 - t, 0.35 + 0.3 * np.sin(np.pi * t), t], axis=-1)
-    rgb[depth <= 0] = 0.0
-    return (rgb * 255).astype(np.uint8)
 
 
 def region_views(env: TabletopEnv, seed: int = 0, object_seed: int = 3) -> Image.Image:

@@ -121,11 +121,12 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict[str, Any]) -> None:
+        from argus_bench.evaluate import portable_path
         from policies.evaluation import load_policy
 
         policy, ckpt = load_policy(a["checkpoint"], a["device"], a["use_ema"])
         res = offline_error(policy, a["root"], a["frames"], a["batch_size"], a["seed"], a["starts"])
-        res["checkpoint"], res["step"] = str(a["checkpoint"]), int(ckpt["step"])
+        res["checkpoint"], res["step"] = portable_path(a["checkpoint"]), int(ckpt["step"])  # never an absolute path
         print(json.dumps(res, indent=1))
 
     return run_tool(argv, parse_args, body, __doc__)

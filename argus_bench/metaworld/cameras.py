@@ -6,7 +6,8 @@ look-at point (:func:`argus_bench.metaworld.tasks.box_centre`, the centre of its
 distance in units of :func:`fit_distance` (where the box's bounding sphere just fills the view, so the
 whole working volume stays in frame from every direction and every task is framed by one rule), and look
 at a point within a few cm of the look-at point, world z up. Poses are
-:class:`~argus_bench.tabletop.cameras.CameraPose` (OpenCV ``T_world_cam`` through :func:`argus.geometry.look_at`).
+:class:`~argus_bench.cameras.CameraPose` (OpenCV ``T_world_cam`` through :func:`argus.geometry.look_at`), drawn
+by the benchmarks' shared :mod:`argus_bench.cameras`.
 
 In Meta-World's world the Sawyer's base is the origin and the table lies along +y: seen from the working
 box the robot is at azimuth -90 degrees. The five regions spread over 135 degrees of azimuth, from the
@@ -20,71 +21,11 @@ shelf hides the placement from (d) and (e) (its back faces them): that is the ta
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from argus.geometry import spherical_direction
-from argus_bench.tabletop.cameras import CameraPose
-
-DEFAULT_FOVY = 45.0
-"""Vertical field of view (degrees) of every camera of the benchmark."""
-
-
-def _wrap(a: float) -> float:
-    return (a + 180.0) % 360.0 - 180.0
-
-
-def _direction(az: float, el: float) -> np.ndarray:
-    return spherical_direction(float(az), float(el)).numpy()
-
-
-@dataclass(frozen=True)
-class Region:
-    """An ellipse in (azimuth, elevation) degrees with a distance range (m) about the look-at point."""
-
-    name: str
-    azimuth: float
-    elevation: float
-    half_azimuth: float
-    half_elevation: float
-    distance: tuple[float, float]
-    target_jitter: float = 0.03
-    """Look-at points are drawn uniformly in a square of this half-size (m) around the task's look-at point."""
-
-    def contains(self, azimuth: float, elevation: float) -> bool:
-        da = _wrap(azimuth - self.azimuth) / self.half_azimuth
-        de = (elevation - self.elevation) / self.half_elevation
-        return da * da + de * de <= 1.0 + 1e-9
-
-    def sample(self, rng: np.random.Generator) -> tuple[float, float, float]:
-        """(azimuth, elevation, distance) uniform over the ellipse's area and the distance range."""
-        r, t = np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
-        az = self.azimuth + self.half_azimuth * r * np.cos(t)
-        el = self.elevation + self.half_elevation * r * np.sin(t)
-        return float(_wrap(az)), float(el), float(rng.uniform(*self.distance))
-
-    def azimuth_range(self) -> tuple[float, float]:
-        return self.azimuth - self.half_azimuth, self.azimuth + self.half_azimuth
-
-
-@dataclass(frozen=True)
-class Band:
-    """Where the ``diverse`` regime draws its cameras: an azimuth x elevation x distance box holding every region."""
-
-    azimuth: tuple[float, float]
-    elevation: tuple[float, float]
-    distance: tuple[float, float]
-    target_jitter: float = 0.04
-
-    def contains(self, azimuth: float, elevation: float) -> bool:
-        a = _wrap(azimuth - self.azimuth[0]) % 360.0  # azimuth from the band's start, in [0, 360)
-        return a <= self.azimuth[1] - self.azimuth[0] + 1e-9 and \
-            self.elevation[0] - 1e-9 <= elevation <= self.elevation[1] + 1e-9
-
-    def sample(self, rng: np.random.Generator) -> tuple[float, float, float]:
-        s = rng.uniform(*np.sin(np.deg2rad(self.elevation)))  # uniform over the spherical band's area
-        return float(_wrap(rng.uniform(*self.azimuth))), float(np.degrees(np.arcsin(s))), float(rng.uniform(*self.distance))
+from argus_bench import cameras as shared
+from argus_bench.cameras import DEFAULT_FOVY, Band, CameraPose, Region, angle_between  # noqa: F401  (this module's API)
 
 
 DISTANCE = (1.1, 1.25)
@@ -107,11 +48,6 @@ REGIMES = ("fixed", "diverse")
 SPECS = REGIMES + tuple(REGIONS)
 
 
-def angle_between(p: tuple[float, float, float], q: tuple[float, float, float]) -> float:
-    """Angle (degrees) between two viewing directions given as (azimuth, elevation, ...)."""
-    return float(np.degrees(np.arccos(np.clip(_direction(p[0], p[1]) @ _direction(q[0], q[1]), -1.0, 1.0))))
-
-
 def fit_distance(radius: float, fovy: float = DEFAULT_FOVY) -> float:
     """Distance (m) at which a sphere of ``radius`` (m) just fills a square view of ``fovy`` degrees."""
     if not radius > 0:
@@ -123,9 +59,7 @@ def pose_at(spherical: tuple[float, float, float], look_at: Sequence[float], fov
             unit: float = 1.0) -> CameraPose:
     """A camera at (azimuth, elevation, distance x ``unit`` m) about ``look_at`` [3], looking at it."""
     az, el, dist = spherical
-    tgt = np.asarray(look_at, float)
-    eye = tgt + dist * unit * _direction(az, el)
-    return CameraPose(tuple(float(v) for v in eye), tuple(float(v) for v in tgt), float(fovy))
+    return CameraPose.from_spherical(az, el, dist * unit, look_at, fovy)
 
 
 def sample_pair(spec: str, rng: np.random.Generator, look_at: Sequence[float], unit: float, fovy: float = DEFAULT_FOVY,
@@ -134,50 +68,28 @@ def sample_pair(spec: str, rng: np.random.Generator, look_at: Sequence[float], u
 
     ``unit``: the task's :func:`fit_distance` (m). ``fixed``: the two fixed cameras (``rng`` unused).
     Otherwise two draws at least ``min_separation`` degrees apart (10 in a region, 15 on the band; uniform
-    over such pairs), each looking at ``look_at`` moved by up to the region's ``target_jitter`` in x and y.
+    over such pairs: :func:`argus_bench.cameras.draw_pair`), each looking at ``look_at`` moved by up to the
+    region's ``target_jitter`` in x and y.
     """
     if spec not in SPECS:
         raise ValueError(f"cameras must be one of {list(SPECS)}; got {spec!r}")
-    look_at = np.asarray(look_at, float)
     if spec == "fixed":
         return [pose_at(s, look_at, fovy, unit) for s in FIXED_SPHERICAL]
     src = BAND if spec == "diverse" else REGIONS[spec]
     sep = (15.0 if spec == "diverse" else 10.0) if min_separation is None else float(min_separation)
-    for _ in range(1000):  # pairs are redrawn whole: a first draw near a region's centre may have no partner
-        p, q = src.sample(rng), src.sample(rng)
-        if angle_between(p, q) >= sep:
-            break
-    else:  # pragma: no cover - regions are far wider than the separation
-        raise RuntimeError(f"could not sample two cameras {sep} degrees apart in {spec!r}")
-    if _wrap(q[0] - p[0]) < 0:
-        p, q = q, p
-    j = src.target_jitter
-    return [pose_at(s, look_at + np.array([*rng.uniform(-j, j, 2), 0.0]), fovy, unit) for s in (p, q)]
+    return shared.draw_pair(src, rng, look_at, sep, fovy, unit)
 
 
 def resolve_cameras(cameras: object, rng: np.random.Generator, look_at: Sequence[float], unit: float,
                     fovy: float = DEFAULT_FOVY) -> list[CameraPose]:
     """A camera pair from a spec: a regime / region name, or two :class:`CameraPose` (or dicts of one)."""
-    if isinstance(cameras, str):
-        return sample_pair(cameras, rng, look_at, unit, fovy)
-    if isinstance(cameras, Sequence) and len(cameras) == 2:
-        out = []
-        for c in cameras:
-            if isinstance(c, CameraPose):
-                out.append(c)
-            elif isinstance(c, dict):
-                out.append(CameraPose(**c))
-            else:
-                raise ValueError(f"cameras entries must be CameraPose or dict(eye=, target=, fovy=); got {type(c).__name__}")
-        return out
-    raise ValueError(f"cameras must be one of {list(SPECS)} or a pair of CameraPose; got {cameras!r}")
+    return shared.resolve_cameras(cameras, lambda spec: sample_pair(spec, rng, look_at, unit, fovy), SPECS)
 
 
 def spherical_of(pose: CameraPose, look_at: Sequence[float], unit: float = 1.0) -> tuple[float, float, float]:
     """(azimuth deg, elevation deg, distance / ``unit``) of a camera's eye about ``look_at``."""
-    v = np.asarray(pose.eye, float) - np.asarray(look_at, float)
-    r = float(np.linalg.norm(v))
-    return float(np.degrees(np.arctan2(v[1], v[0]))), float(np.degrees(np.arcsin(v[2] / r))), r / unit
+    az, el, r = pose.spherical(look_at)
+    return az, el, r / unit
 
 
 def regions_azimuth_span() -> tuple[float, float]:

@@ -15,12 +15,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from argus.schema import ACTION, camera_features, vector_features
-from argus_bench.dataset import demo_stream, episode_seed, load_dataset, write_dataset  # noqa: F401 (load_dataset: API)
+from argus_bench import dataset as shared
+from argus_bench.dataset import demo_stream, first_success, load_dataset, write_dataset  # noqa: F401 (load_dataset: API)
 from argus_bench.metaworld.cameras import REGIMES
 from argus_bench.metaworld.env import (
     ACTION_NAMES,
@@ -57,38 +58,16 @@ def record_demo(env: MetaWorldEnv, seed: int, cameras: Any) -> tuple[list[dict[s
 
 
 @dataclass
-class GenerateConfig:
+class GenerateConfig(shared.GenerateConfig):
+    """Meta-World's generator options (:class:`argus_bench.dataset.GenerateConfig`)."""
+
+    TASKS: ClassVar[tuple[str, ...]] = TASKS
+    REGIMES: ClassVar[tuple[str, ...]] = REGIMES
+    REPO_PREFIX: ClassVar[str] = "argus/metaworld_"
+
     task: str = "pick-place-v3"
-    regime: str = "fixed"
-    episodes: int = 100
     root: str = "data/metaworld"
-    repo_id: str = ""
-    seed: int = 0
-    image_size: int = 128
-    overwrite: bool = False
     max_attempts: int = 10
-    workers: int = -1
-    image_writer_threads: int = 2
-    progress: bool = True
-    video: bool = False             # LeRobot's video format: RGB as AV1, depth as lossless 12-bit HEVC (log-quantised)
-
-    def validate(self) -> None:
-        if self.task not in TASKS:
-            raise ValueError(f"task must be one of {list(TASKS)}; got {self.task!r}")
-        if self.regime not in REGIMES:
-            raise ValueError(f"regime must be one of {list(REGIMES)}; got {self.regime!r}")
-        if self.episodes < 1:
-            raise ValueError(f"episodes must be >= 1; got {self.episodes}")
-        if not 16 <= self.image_size <= 1024:
-            raise ValueError(f"image_size must be in [16, 1024]; got {self.image_size}")
-        if not self.root:
-            raise ValueError("root must be a directory path; got ''")
-        if self.max_attempts < 1:
-            raise ValueError(f"max_attempts must be >= 1; got {self.max_attempts}")
-
-    @property
-    def resolved_repo_id(self) -> str:
-        return self.repo_id or f"argus/metaworld_{self.task}_{self.regime}"
 
 
 _WORKER_ENV: dict[tuple, MetaWorldEnv] = {}
@@ -100,13 +79,7 @@ def _demo_job(task: str, image_size: int, regime: str, seed: int, episode: int, 
     env = _WORKER_ENV.get(key)
     if env is None:
         env = _WORKER_ENV[key] = MetaWorldEnv(task, image_size=image_size, cameras=regime)
-    for attempt in range(max_attempts):
-        s = episode_seed(seed, episode, attempt)
-        frames, ok = record_demo(env, s, regime)
-        if ok:
-            return {"episode": episode, "seed": s, "attempt": attempt, "frames": frames,
-                    "cameras": [asdict(p) for p in env.camera_poses], "instruction": env.instruction}
-    raise RuntimeError(f"the expert failed {max_attempts} times in a row on episode {episode} of {task}")
+    return first_success(lambda s: record_demo(env, s, regime), env, seed, episode, max_attempts)
 
 
 def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = None) -> dict[str, Any]:
@@ -137,19 +110,12 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
 
 
 _HELP_OPTIONS = {
+    **shared.OPTIONS_HELP,
     "task": "a Meta-World v3 task (see tasks)",
     "regime": "fixed (two fixed cameras in region (a)) or diverse (a new random pair on the band per demo)",
-    "episodes": "number of successful demonstrations",
-    "root": "output directory of the LeRobot dataset (written atomically)",
     "repo_id": "dataset repo id stored in the metadata (default argus/metaworld_<task>_<regime>)",
-    "seed": "base seed; every demonstration is a pure function of (seed, episode index)",
     "image_size": "square image size of both cameras (render at the policy's size: 64 for the CPU recipe)",
-    "overwrite": "replace an existing dataset at root",
     "max_attempts": "expert attempts (new layouts) per demonstration before giving up; failures are counted",
-    "workers": "simulation worker processes (-1: cpu_count - 1, at most 4; 0: simulate in the writer process)",
-    "image_writer_threads": "threads of lerobot's asynchronous image writer",
-    "progress": "show a progress bar",
-    "video": "LeRobot's video format (RGB AV1, depth lossless HEVC) instead of PNG frames",
 }
 
 
@@ -157,22 +123,12 @@ def help_text() -> str:
     """``python -m argus_bench.generate benchmark=metaworld help``."""
     from argus_bench.metaworld.tasks import TASK_INSTRUCTIONS
 
-    d = GenerateConfig()
-    lines = [
+    return shared.generate_help(
         "usage: python -m argus_bench.generate benchmark=metaworld task=<task> regime=<fixed|diverse> episodes=<N> "
         "root=<dir> [key=value ...]",
-        "",
-        "Writes N Meta-World scripted-expert demonstrations as a LeRobot v3 dataset (cameras cam0/cam1: RGB,",
-        f"depth in metres, per-frame calibration; state; action = hand target xyz + grab effort at {CONTROL_HZ} Hz).",
-        "Failed demonstrations are dropped and counted.",
-        "",
-        "tasks:",
-        *[f"  {t:<20} {TASK_INSTRUCTIONS[t]} (episode cap {MAX_EPISODE_STEPS[t]} steps)" for t in TASKS],
-        "",
-        f"regimes: {', '.join(REGIMES)}",
-        "",
-        "options (key=value):",
-    ]
-    for f in GenerateConfig.__dataclass_fields__.values():
-        lines.append(f"  {f.name + '=':<22} {_HELP_OPTIONS.get(f.name, '')} [default: {getattr(d, f.name)!r}]")
-    return "\n".join(lines)
+        ["Writes N Meta-World scripted-expert demonstrations as a LeRobot v3 dataset (cameras cam0/cam1: RGB,",
+         f"depth in metres, per-frame calibration; state; action = hand target xyz + grab effort at {CONTROL_HZ} Hz).",
+         "Failed demonstrations are dropped and counted."],
+        [f"  {t:<20} {TASK_INSTRUCTIONS[t]} (episode cap {MAX_EPISODE_STEPS[t]} steps)" for t in TASKS], REGIMES,
+        GenerateConfig, _HELP_OPTIONS,
+    )

@@ -21,10 +21,10 @@ import torch
 from PIL import Image, ImageDraw
 
 from argus.cli import parse_kv, run_tool, to_int
-from argus_bench.metaworld.cameras import BAND, FIXED_SPHERICAL, REGIONS, pose_at, sample_pair
+from argus_bench.metaworld.cameras import BAND, FIXED_SPHERICAL, REGIONS, CameraPose, pose_at, sample_pair
 from argus_bench.metaworld.env import MetaWorldEnv
 from argus_bench.metaworld.tasks import TASKS, WORKING_BOXES, workspace_box
-from argus_bench.tabletop.cameras import CameraPose
+from argus_bench.render import colorize_depth
 
 REGION_COLORS = {"a": (230, 60, 50), "b": (245, 160, 30), "c": (60, 170, 80), "d": (40, 120, 220), "e": (150, 70, 200)}
 CANONICAL_DIRECTION = (18.0, 55.0)
@@ -36,16 +36,6 @@ def _project(points: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> np.n
     """World points ``[N, 3]`` -> pixels ``[N, 2]`` (OpenCV pinhole)."""
     pc = (points - T_world_cam[:3, 3]) @ T_world_cam[:3, :3]
     return pc[:, :2] / pc[:, 2:3] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
-
-
-def colorize_depth(depth: np.ndarray) -> np.ndarray:
-    """Depth ``[H, W]`` m -> uint8 RGB (near warm, far cool, no measurement black)."""
-    v = depth[depth > 0]
-    near, far = (np.percentile(v, 1), np.percentile(v, 90)) if v.size else (0.0, 1.0)
-    t = np.clip((depth - near) / max(far - near, 1e-6), 0.0, 1.0) ** 0.7
-    rgb = np.stack([1.0 - t, 0.35 + 0.3 * np.sin(np.pi * t), t], axis=-1)
-    rgb[depth <= 0] = 0.0
-    return (rgb * 255).astype(np.uint8)
 
 
 def top_down(env: MetaWorldEnv, size: int = 480, samples: int = 12, seed: int = 0) -> Image.Image:

@@ -13,16 +13,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from argus.schema import ACTION, camera_features, vector_features
+from argus_bench import dataset as shared
 from argus_bench.dataset import (  # noqa: F401  (MARKER, DEPTH_RANGE_M, episode_seed, load_dataset: this module's API)
     DEPTH_RANGE_M,
     MARKER,
     demo_stream,
     episode_seed,
+    first_success,
     load_dataset,
     write_dataset,
 )
@@ -65,41 +67,23 @@ def record_demo(
 
 
 @dataclass
-class GenerateConfig:
+class GenerateConfig(shared.GenerateConfig):
+    """The tabletop's generator options (:class:`argus_bench.dataset.GenerateConfig`, and ``repose_every``)."""
+
+    TASKS: ClassVar[tuple[str, ...]] = TASKS
+    REGIMES: ClassVar[tuple[str, ...]] = REGIMES
+    REPO_PREFIX: ClassVar[str] = "argus/bench_"
+
     task: str = "pick_place"
-    regime: str = "fixed"
-    episodes: int = 100
     root: str = "data/argus_bench"
-    repo_id: str = ""
-    seed: int = 0
-    image_size: int = 128
-    overwrite: bool = False
-    max_attempts: int = 5
-    workers: int = -1
-    image_writer_threads: int = 2
-    progress: bool = True
-    video: bool = False             # LeRobot's video format: RGB as AV1, depth as lossless 12-bit HEVC (log-quantised)
     repose_every: int = 0           # k > 0: a new camera pair every k frames (3D-model training data, not policies)
 
     def validate(self) -> None:
-        if self.task not in TASKS:
-            raise ValueError(f"task must be one of {list(TASKS)}; got {self.task!r}")
-        if self.regime not in REGIMES:
-            raise ValueError(f"regime must be one of {list(REGIMES)}; got {self.regime!r}")
-        if self.episodes < 1:
-            raise ValueError(f"episodes must be >= 1; got {self.episodes}")
-        if not 16 <= self.image_size <= 1024:
-            raise ValueError(f"image_size must be in [16, 1024]; got {self.image_size}")
-        if not self.root:
-            raise ValueError("root must be a directory path; got ''")
+        super().validate()
         if self.repose_every < 0:
             raise ValueError(f"repose_every must be >= 0 (0: one camera pair per demonstration); got {self.repose_every}")
         if self.repose_every and self.regime == "fixed":
             raise ValueError("repose_every > 0 needs regime=diverse (the fixed regime has one camera pair); got regime='fixed'")
-
-    @property
-    def resolved_repo_id(self) -> str:
-        return self.repo_id or f"argus/bench_{self.task}_{self.regime}"
 
 
 _WORKER_ENV: dict[tuple, TabletopEnv] = {}
@@ -112,19 +96,7 @@ def _demo_job(task: str, image_size: int, regime: str, seed: int, episode: int, 
     env = _WORKER_ENV.get(key)
     if env is None:
         env = _WORKER_ENV[key] = TabletopEnv(task, image_size=(image_size, image_size), cameras=regime)
-    for attempt in range(max_attempts):
-        s = episode_seed(seed, episode, attempt)
-        frames, ok = record_demo(env, s, regime, repose_every=repose_every)
-        if ok:
-            return {
-                "episode": episode,
-                "seed": s,
-                "attempt": attempt,
-                "frames": frames,
-                "cameras": [asdict(p) for p in env.camera_poses],
-                "instruction": env.instruction,
-            }
-    raise RuntimeError(f"the expert failed {max_attempts} times in a row on episode {episode}")
+    return first_success(lambda s: record_demo(env, s, regime, repose_every=repose_every), env, seed, episode, max_attempts)
 
 
 def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = None) -> dict[str, Any]:

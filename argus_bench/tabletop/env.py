@@ -12,9 +12,10 @@ Action: float32 ``[5]`` = ee target x, y, z (world = robot base frame, m), ee ta
 gripper command (0 = open, 1 = closed), at ``CONTROL_HZ``. The mocap target moves linearly to the
 commanded pose over the control period (at most ``MAX_STEP`` m and ``MAX_YAW_STEP`` rad per step).
 
-``reset(seed=s, options={"cameras": ...})``: ``cameras`` is ``"fixed"``, ``"diverse"``, a region
-``"a"``-``"e"`` or two :class:`~argus_bench.tabletop.cameras.CameraPose`; ``object_seed`` / ``camera_seed``
-override the two random streams derived from ``seed``. Episodes are deterministic given these.
+``reset(seed=s, options={"cameras": ...})`` (:class:`argus_bench.env.BenchmarkEnv`, shared with Meta-World):
+``cameras`` is ``"fixed"``, ``"diverse"``, a region ``"a"``-``"e"`` or two
+:class:`~argus_bench.tabletop.cameras.CameraPose`; ``object_seed`` / ``camera_seed`` override the two random
+streams derived from ``seed``. Episodes are deterministic given these.
 ``info["is_success"]`` is the task's geometric success check; success terminates the episode.
 """
 
@@ -26,8 +27,8 @@ import gymnasium as gym
 import numpy as np
 
 from argus_bench import _gl  # noqa: F401
-from argus_bench.render import RGBDRenderer
-from argus_bench.tabletop.cameras import DEFAULT_FOVY, CameraPose, mujoco_cam_quat, resolve_cameras
+from argus_bench.env import BenchmarkEnv
+from argus_bench.tabletop.cameras import DEFAULT_FOVY, CameraPose, resolve_cameras
 from argus_bench.tabletop.scene import CAMERA_NAMES, FINGER_MAX, build_xml
 from argus_bench.tabletop.tasks import TASK_CLASSES, TASKS, Task, quat_yaw, yaw_quat
 
@@ -44,18 +45,7 @@ ACTION_NAMES = ["ee_target_x", "ee_target_y", "ee_target_z", "ee_target_yaw", "g
 MAX_EPISODE_STEPS = {"pick_place": 80, "stack": 80}
 
 
-OBS_MODES = ("rgbd", "rgb", "state")
-
-
-def _image_hw(image_size: int | tuple[int, int] | list[int]) -> tuple[int, int]:
-    if isinstance(image_size, (int, np.integer)):
-        return int(image_size), int(image_size)
-    if isinstance(image_size, (tuple, list)) and len(image_size) == 2:
-        return int(image_size[0]), int(image_size[1])
-    raise ValueError(f"image_size must be an int or (height, width); got {image_size!r}")
-
-
-class TabletopEnv(gym.Env):
+class TabletopEnv(BenchmarkEnv):
     """Tabletop manipulation with a mocap parallel gripper and two re-posable RGB-D cameras."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
@@ -70,24 +60,14 @@ class TabletopEnv(gym.Env):
         fovy: float = DEFAULT_FOVY,
         render_mode: str | None = None,
     ):
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {list(TASKS)}; got {task!r}")
-        if obs_mode not in OBS_MODES:
-            raise ValueError(f"obs_mode must be one of {list(OBS_MODES)}; got {obs_mode!r}")
-        self.task_name = task
-        self.height, self.width = _image_hw(image_size)
-        self.obs_mode = obs_mode
-        self.default_cameras = cameras
-        self.fovy = float(fovy)
-        self.render_mode = render_mode
-        self.max_episode_steps = int(max_episode_steps or MAX_EPISODE_STEPS[task])
+        super().__init__(task, TASKS, max_episode_steps, MAX_EPISODE_STEPS, image_size, cameras, obs_mode, fovy,
+                         render_mode)
         self.model = mujoco.MjModel.from_xml_string(build_xml(task, (self.height, self.width), self.fovy))
         self.data = mujoco.MjData(self.model)
         self.dt = 1.0 / CONTROL_HZ
         self.n_substeps = int(round(self.dt / self.model.opt.timestep))
         self.task: Task = TASK_CLASSES[task](self)
         self.instruction = self.task.instruction
-        self._renderer: RGBDRenderer | None = None
         m = self.model
         self._mocap = m.body_mocapid[m.body("gripper_target").id]
         self._gripper_body = m.body("gripper").id
@@ -96,22 +76,7 @@ class TabletopEnv(gym.Env):
         self._finger_q = [m.jnt_qposadr[m.joint(n).id] for n in ("finger_l", "finger_r")]
         self._finger_geoms = {m.geom("finger_l").id, m.geom("finger_r").id, m.geom("palm").id}
         self._cam_ids = [m.camera(n).id for n in CAMERA_NAMES]
-        self.camera_poses: list[CameraPose] = []
-        self._calib: dict[str, np.ndarray] = {}
-        self._steps = 0
-
-        h, w = self.height, self.width
-        spaces: dict[str, gym.Space] = {}
-        if obs_mode != "state":
-            for n in CAMERA_NAMES:
-                spaces[f"observation.images.{n}"] = gym.spaces.Box(0, 255, (h, w, 3), np.uint8)
-                if obs_mode == "rgbd":
-                    spaces[f"observation.depth.{n}"] = gym.spaces.Box(0.0, np.inf, (h, w), np.float32)
-        spaces["observation.state"] = gym.spaces.Box(-np.inf, np.inf, (len(STATE_NAMES),), np.float32)
-        for n in CAMERA_NAMES:
-            spaces[f"camera.{n}.T_world_cam"] = gym.spaces.Box(-np.inf, np.inf, (16,), np.float32)
-            spaces[f"camera.{n}.K"] = gym.spaces.Box(-np.inf, np.inf, (9,), np.float32)
-        self.observation_space = gym.spaces.Dict(spaces)
+        self.observation_space = self._observation_space(len(STATE_NAMES))
         self.action_space = gym.spaces.Box(WORKSPACE_LOW, WORKSPACE_HIGH, dtype=np.float32)
 
     # -- simulator state ---------------------------------------------------------------------
@@ -149,71 +114,19 @@ class TabletopEnv(gym.Env):
     def state(self) -> np.ndarray:
         return np.array([*self.ee_pos(), self.ee_yaw(), self.gripper_opening()], np.float32)
 
-    # -- cameras -----------------------------------------------------------------------------
-    def set_cameras(self, poses: list[CameraPose]) -> None:
-        if len(poses) != len(CAMERA_NAMES):
-            raise ValueError(f"cameras must be {len(CAMERA_NAMES)} poses; got {len(poses)}")
-        calib = {}
-        for n, cid, p in zip(CAMERA_NAMES, self._cam_ids, poses):
-            T = p.T_world_cam()
-            self.model.cam_pos[cid] = T[:3, 3]
-            self.model.cam_quat[cid] = mujoco_cam_quat(T)
-            self.model.cam_fovy[cid] = p.fovy
-            calib[f"camera.{n}.T_world_cam"] = T.astype(np.float32).reshape(16)
-            calib[f"camera.{n}.K"] = p.K(self.height, self.width).astype(np.float32).reshape(9)
-        self.camera_poses = list(poses)
-        self._calib = calib
-        mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_camlight(self.model, self.data)
+    # -- the benchmark's parts of BenchmarkEnv ------------------------------------------------
+    def _cameras_moved(self) -> None:
+        mujoco.mj_kinematics(self.model, self.data)  # the frames after a re-pose show the current qpos
+        super()._cameras_moved()
 
-    def calibration(self) -> dict[str, np.ndarray]:
-        """Per-camera ``T_world_cam`` (16,) and ``K`` (9,), float32 row-major, keyed as in the datasets."""
-        return {k: v.copy() for k, v in self._calib.items()}
+    def _resolve_cameras(self, cameras: Any, rng: np.random.Generator) -> list[CameraPose]:
+        return resolve_cameras(cameras, rng, self.fovy)
 
-    @property
-    def renderer(self) -> RGBDRenderer:
-        if self._renderer is None:
-            self._renderer = RGBDRenderer(self.model, self.height, self.width)
-        return self._renderer
+    def _is_success(self) -> bool:
+        return self.task.is_success()
 
-    def render_camera(self, camera: str | int, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-        return self.renderer.render(self.data, camera, depth)
-
-    def observe(self) -> dict[str, np.ndarray]:
-        """The current state's observation from the current cameras (after :meth:`set_cameras`)."""
-        return self._obs()
-
-    # -- gym API -----------------------------------------------------------------------------
-    def _obs(self) -> dict[str, np.ndarray]:
-        obs: dict[str, np.ndarray] = {}
-        if self.obs_mode != "state":
-            for n in CAMERA_NAMES:
-                rgb, depth = self.render_camera(n, depth=self.obs_mode == "rgbd")
-                obs[f"observation.images.{n}"] = rgb
-                if depth is not None:
-                    obs[f"observation.depth.{n}"] = depth
-        obs["observation.state"] = self.state()
-        obs.update(self.calibration())
-        return obs
-
-    def _info(self) -> dict[str, Any]:
-        return {
-            "is_success": self.task.is_success(),
-            "task": self.instruction,
-            "camera_poses": list(self.camera_poses),
-            "objects": self.task.privileged(),
-        }
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - {"cameras", "object_seed", "camera_seed"}
-        if unknown:
-            raise ValueError(f"options must only have keys cameras, object_seed, camera_seed; got {sorted(unknown)}")
-        s_obj, s_cam = (int(v) for v in self.np_random.integers(0, 2**31 - 1, size=2))
-        obj_rng = np.random.default_rng(options.get("object_seed", s_obj))
-        cam_rng = np.random.default_rng(options.get("camera_seed", s_cam))
-
+    def _reset_scene(self, object_seed: int) -> None:
+        obj_rng = np.random.default_rng(object_seed)
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         home = np.array([obj_rng.uniform(0.42, 0.58), obj_rng.uniform(-0.1, 0.1), obj_rng.uniform(0.2, 0.26)])
@@ -228,10 +141,8 @@ class TabletopEnv(gym.Env):
         mujoco.mj_forward(m, d)
         mujoco.mj_step(m, d, nstep=50)  # let objects settle on the table (0.1 s)
         self._target = np.array([*home, 0.0])
-        self._steps = 0
-        self.set_cameras(resolve_cameras(options.get("cameras", self.default_cameras), cam_rng, self.fovy))
-        return self._obs(), self._info()
 
+    # -- gym API -----------------------------------------------------------------------------
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (5,) or not np.isfinite(a).all():
@@ -259,17 +170,3 @@ class TabletopEnv(gym.Env):
         success = info["is_success"]
         truncated = self._steps >= self.max_episode_steps and not success
         return self._obs(), float(success), bool(success), bool(truncated), info
-
-    def expert(self):
-        """The task's scripted expert for the current episode (call right after ``reset``)."""
-        return self.task.expert()
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return self.render_camera(CAMERA_NAMES[0], depth=False)[0]
-        return None
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

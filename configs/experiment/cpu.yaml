@@ -27,7 +27,7 @@ batch_size: 64
 num_workers: 0
 torch_threads: 1
 save_freq: 500
-keep_freq: 500                  # weights-only checkpoints for the learning curves (python -m study.grid curves)
+keep_freq: 500                  # weights-only checkpoints for the learning curves (python -m study run curves)
 log_freq: 50
 eval_freq: 0
 device: cpu

@@ -27,6 +27,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from argus.geometry import grid_subsample
+from argus.schema import camera_streams, depth_key
 from policies.base import ArgusPolicyMixin
 from policies.common import (ACTION, STATE, MinMaxNormalizer, check_policy_batch, gather_views, obs_to_batch, require_keys,
                              row_noise)
@@ -411,9 +412,9 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
         """One environment observation -> action ``[B, A]`` (world frame)."""
         dev = next(self.parameters()).device
         b = obs_to_batch(obs, dev)
-        need = [STATE] + [k for c in self.preprocess.cameras for k in (f"observation.images.{c}", f"camera.{c}.K", f"camera.{c}.T_world_cam")]
+        need = [STATE] + [k for c in self.preprocess.cameras for k in camera_streams(c, depth=False)]
         if not self.from_argus or self.preprocess.use_depth:
-            need += [f"observation.depth.{c}" for c in self.preprocess.cameras]
+            need += [depth_key(c) for c in self.preprocess.cameras]
         require_keys(b, need, "select_action(obs)")
         self._obs_queue.append(b)
         while len(self._obs_queue) < self.config.n_obs_steps:

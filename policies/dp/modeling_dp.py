@@ -70,7 +70,8 @@ class _DPModel(DiffusionModel):
         self.num_inference_steps = int(num_inference_steps)
 
     def conditional_sample(self, batch_size: int, global_cond: Tensor | None = None,
-                           generator: torch.Generator | None = None, noise: Tensor | None = None) -> Tensor:
+                           generator: torch.Generator | Sequence[torch.Generator] | None = None,
+                           noise: Tensor | None = None) -> Tensor:
         """Reverse diffusion with the inference scheduler: ``[B, horizon, A]`` normalised actions."""
         p = next(self.parameters())
         sample = noise if noise is not None else torch.randn(
@@ -215,10 +216,12 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
         inputs = self._encode_inputs(batch)
         return self._sample(inputs, batch[STATE][:, -1], noise)
 
-    def _sample(self, inputs: dict[str, Tensor], state_now: Tensor, noise: Tensor | None) -> Tensor:
+    def _sample(self, inputs: dict[str, Tensor], state_now: Tensor, noise: Tensor | None,
+                generator: Sequence[torch.Generator] | None = None) -> Tensor:
         global_cond = self.model._prepare_global_conditioning(inputs)
         B = inputs[STATE].shape[0]
-        act = self.model.conditional_sample(B, global_cond=global_cond, noise=noise)
+        # per-row generators also drive a stochastic sampler's step noise (DDPM), not only the initial sample
+        act = self.model.conditional_sample(B, global_cond=global_cond, noise=noise, generator=generator)
         start = self.config.n_obs_steps - 1
         act = self.action_norm.unnormalize(act[:, start:start + self.config.n_action_steps])
         if self.config.action_mode == "relative":
@@ -257,7 +260,7 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
             inputs = {STATE: self.state_norm.normalize(s), OBS_IMAGES: v}
             if noise is None and self._row_generators is not None:
                 noise = row_noise(self._row_generators, self.noise_shape, s)
-            chunk = self._sample(inputs, s[:, -1], noise)
+            chunk = self._sample(inputs, s[:, -1], noise, self._row_generators)
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
 

@@ -20,7 +20,9 @@ from policies.build import build
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
-HEADS = [("smoke", "none"), ("smoke", "argus"), ("smoke", "kyc"), ("smoke_dda", "none"), ("smoke_dda", "argus")]
+HEADS = [("smoke", "none"), ("smoke", "argus"), ("smoke", "kyc"), ("smoke", "none policy.inference_scheduler=DDPM"),
+         ("smoke_dda", "none"), ("smoke_dda", "argus")]
+"""(experiment, "preprocess [more overrides]"): DP with DDPM draws step noise too, which must also come from the row."""
 
 
 class Recorder:
@@ -46,7 +48,7 @@ class Recorder:
 @pytest.mark.parametrize(("experiment", "preprocess"), HEADS)
 def test_batched_and_one_at_a_time_actions_agree(bench_dataset_root, tmp_path, experiment, preprocess):
     cfg = compose_train([f"experiment={experiment}", "dataset=bench", f"dataset.root={bench_dataset_root}",
-                         f"preprocess={preprocess}", "dataset.canonical.image_size=[32,32]", "policy.n_action_steps=2",
+                         *[f"preprocess={preprocess.split()[0]}", *preprocess.split()[1:]], "dataset.canonical.image_size=[32,32]", "policy.n_action_steps=2",
                          "progress=false", f"output_dir={tmp_path}"])
     policy = build(cfg)["policy"].eval()
     assert "seeds" in inspect.signature(policy.reset).parameters, type(policy).__name__

@@ -351,14 +351,17 @@ def test_viewpoint_augment_warps_each_view_once_per_episode_in_training_only(syn
 def test_check_signature_fills_policy_defaults_but_catches_real_differences():
     """A checkpoint whose policy node left fields at their defaults (the YAML once restated fewer of them)
     resumes under a config that spells them out; a field that really differs is refused, by name."""
-    from policies.base import hydra_node
+    from policies.base import hydra_node, with_policy_defaults
     from policies.checkpoint import check_signature
     from policies.dp import DPConfig
+
+    def check(a, b, path):
+        check_signature(with_policy_defaults(a), with_policy_defaults(b), path)
 
     full = {"policy": hydra_node(DPConfig), "state_dim": 5}
     old = {"policy": {k: v for k, v in full["policy"].items() if k not in ("beta_start", "use_state", "clip_sample_range")},
            "state_dim": 5}
-    check_signature(old, full, "old.pt")  # same head
+    check(old, full, "old.pt")  # same head
     changed = {"policy": {**full["policy"], "horizon": 32}, "state_dim": 5}
     with pytest.raises(ValueError, match="policy.horizon: 16 vs 32"):
-        check_signature(old, changed, "old.pt")
+        check(old, changed, "old.pt")
