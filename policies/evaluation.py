@@ -86,7 +86,7 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         seed=int(env_cfg["seed"]), image_size=int(env_cfg.get("image_size") or image_size),
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
-        num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), **portable_meta(meta or {}, out_dir)},
+        num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), "software": software(), **portable_meta(meta or {}, out_dir)},
     )
 
 
@@ -123,7 +123,7 @@ def evaluate_expert(cfg: Mapping[str, Any]):
             episodes_per_region=int(env_cfg["episodes_per_region"]), seed=int(env_cfg["seed"]),
             max_steps=env_cfg.get("max_steps"), method=str(cfg.get("method") or "expert"), out_dir=cfg["out_dir"],
             videos_per_region=int(env_cfg.get("videos_per_region", 1)), env=envs, progress=bool(cfg.get("progress", True)),
-            meta={"machine": machine(), "eval_seed": int(env_cfg["seed"])})
+            meta={"machine": machine(), "software": software(), "eval_seed": int(env_cfg["seed"])})
     finally:
         for e in envs:
             e.close()
@@ -276,6 +276,20 @@ def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
         log.info("results written to %s", atomic_write_text(res.to_json(), dest))
     log.info("final evaluation: %s", res.to_markdown().splitlines()[-1])
     return res
+
+
+def software() -> dict[str, str]:
+    """Versions of what simulates, trains and reads the data (results move with them: MuJoCo's physics changes
+    the demonstrations and the evaluation episodes themselves)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for dist in ("torch", "mujoco", "metaworld", "lerobot"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            pass
+    return out
 
 
 def machine() -> str:

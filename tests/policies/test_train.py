@@ -130,7 +130,7 @@ def test_eval_refuses_a_checkpoint_of_another_layout(synthetic_data_dir, tmp_pat
     assert not policy.training
     cfg = {"checkpoint": str(ck), "device": "cpu", "use_ema": True, "out_dir": str(tmp_path / "ev"), "method": None,
            "env": {"task": "pick_place", "regions": ["a"], "episodes_per_region": 1, "seed": 0}}
-    with pytest.raises(ValueError, match=r"uses 5/5 \(x, y, z, yaw, gripper\)"):
+    with pytest.raises(ValueError, match=r"has state/action dims 4/4; the benchmark of .pick_place. uses 5/5"):
         evaluate_checkpoint(cfg)
     with pytest.raises(ValueError, match=r"checkpoint must be an existing file"):
         evaluate_checkpoint({**cfg, "checkpoint": str(tmp_path / "nope.pt")})

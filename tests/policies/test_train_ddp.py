@@ -101,7 +101,7 @@ def test_torchrun_two_processes_on_cpu(synthetic_data_dir, tmp_path):
     recs = _jsonl(run / "sample_indices.jsonl")
     assert [x["step"] for x in recs] == list(range(1, 7)) and [x["epoch"] for x in recs] == [0, 0, 0, 1, 1, 1]
     _check_disjoint(recs, 120)
-    assert sorted(os.listdir(run)) == [".hydra", "checkpoints", "metrics.jsonl", "sample_indices.jsonl", "train.log"]
+    assert sorted(os.listdir(run)) == [".hydra", "checkpoints", "metrics.jsonl", "pretrained_model", "sample_indices.jsonl", "train.log"]
 
 
 @pytest.mark.slow
