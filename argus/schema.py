@@ -20,7 +20,7 @@ LeRobot 0.6 returns depth maps as ``(1, H, W)`` float32 in *millimetres* unless 
 with ``depth_output_unit="m"``; :data:`STORED_DEPTH_UNIT` is what the files hold, and a feature's
 ``info.depth_unit`` says so. Calibration keys carry no ``observation.`` prefix: they are per-frame
 metadata of the cameras, not something a policy sees (LeRobot's rollout passes an env's
-``camera.<cam>.*`` through as ``observation.camera.<cam>.*``; :func:`calibration_value` reads both).
+``camera.<cam>.*`` through as ``observation.camera.<cam>.*``).
 """
 
 from __future__ import annotations
@@ -100,14 +100,6 @@ def is_calibration_key(key: str) -> bool:
     """``camera.<cam>.K`` / ``camera.<cam>.T_world_cam``, also with LeRobot's ``observation.`` pass-through prefix."""
     k = key.removeprefix("observation.")
     return k.startswith(CAMERA_PREFIX) and k.endswith((".K", ".T_world_cam"))
-
-
-def calibration_value(batch: Mapping[str, Any], key: str) -> Any | None:
-    """``batch[key]`` for a ``camera.*`` key, or LeRobot's ``observation.camera.*`` pass-through of it; None if absent."""
-    for k in (key, f"observation.{key}"):
-        if k in batch:
-            return batch[k]
-    return None
 
 
 def check_depth_unit(unit: str, name: str = "depth_unit") -> str:

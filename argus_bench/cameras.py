@@ -21,6 +21,9 @@ import torch
 
 from argus.geometry import intrinsics_from_fov, look_at, spherical_direction
 
+CAMERA_NAMES = ("cam0", "cam1")
+"""The two calibrated cameras every benchmark places per episode (dataset keys ``observation.images.<name>``)."""
+
 DEFAULT_FOVY = 45.0
 """Vertical field of view (degrees) of every benchmark camera."""
 

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from argus.schema import DEPTH_INFO, K_INFO, T_INFO, is_depth_key
+from argus.schema import DEPTH_INFO, K_INFO, ROBOT_BASE, T_INFO, is_depth_key
 
 MARKER = "meta/argus_bench.json"
 """Written last into a complete dataset: generation config and per-episode seeds/cameras."""
@@ -296,7 +296,7 @@ def write_dataset(
         "expert_failures": failures,
         "seconds": elapsed,
         "episodes": episodes_meta,
-        "conventions": {"T_world_cam": T_INFO.format(frame="robot base frame"), "K": K_INFO, "depth": DEPTH_INFO},
+        "conventions": {"T_world_cam": T_INFO.format(frame=ROBOT_BASE), "K": K_INFO, "depth": DEPTH_INFO},
         **(extra or {}),
     }
     (tmp / MARKER).write_text(json.dumps(summary, indent=1))

@@ -23,12 +23,11 @@ import numpy as np
 
 from argus.schema import K_key, STATE, T_key, depth_key, image_key
 from argus_bench import _gl  # noqa: F401  (must run before mujoco is imported)
-from argus_bench.cameras import CameraPose, mujoco_cam_quat
+from argus_bench.cameras import CAMERA_NAMES, CameraPose, mujoco_cam_quat
 from argus_bench.render import RGBDRenderer
 
 import mujoco  # noqa: E402
 
-CAMERA_NAMES = ("cam0", "cam1")
 """The benchmarks' two cameras, as named in the observations and datasets."""
 OBS_MODES = ("rgbd", "rgb", "state")
 RESET_OPTIONS = ("cameras", "object_seed", "camera_seed")

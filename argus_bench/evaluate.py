@@ -42,8 +42,8 @@ from argus.schema import IMAGE_PREFIX, image_key, is_depth_key
 
 from argus_bench.tabletop.cameras import REGIONS
 from argus_bench import make_env
+from argus_bench.cameras import CAMERA_NAMES
 from argus_bench.tabletop.env import TabletopEnv
-from argus_bench.tabletop.scene import CAMERA_NAMES
 
 EVAL_CAMERAS = ("fixed", *REGIONS)
 """What ``regions`` may name: the five regions, and ``fixed`` (the fixed regime's own two training
@@ -381,7 +381,7 @@ def evaluate_policy(
                 if record[i] and frames[i]:
                     last = [obs[i][image_key(n)] for n in CAMERA_NAMES]
                     if canonical_view is not None:
-                        last.append(frames[i][-1][:, 2 * envs[i].width:])
+                        last.append(frames[i][-1][:, len(CAMERA_NAMES) * envs[i].width:])
                     frames[i].append(np.concatenate(last, axis=1))
                     videos.append(portable_path(write_video(out / "videos" / f"{task}_{region}_{k}", frames[i],
                                                           fps=int(envs[i].metadata.get("render_fps", 10))), out.parent))

@@ -89,7 +89,7 @@ def select(argv: Sequence[str]) -> tuple[Benchmark, list[str]]:
 
 def parse_config(bench: Benchmark, argv: Sequence[str]) -> Any:
     """``key=value`` overrides -> ``bench``'s typed config, validated (ValueError on unknown keys / bad values)."""
-    cfg = bench.config()
+    cfg, defaults = bench.config(), bench.config()
     fields = {f.name for f in dataclasses.fields(bench.config)}
     names = ", ".join(sorted(fields | {"benchmark"}))
     for arg in _normalise(argv):
@@ -98,7 +98,7 @@ def parse_config(bench: Benchmark, argv: Sequence[str]) -> Any:
             raise ValueError(f"arguments must be key=value (keys: {names}); got {arg!r}")
         if key not in fields:
             raise ValueError(f"unknown option {key!r}; expected one of {names}")
-        setattr(cfg, key, convert(key, raw, getattr(bench.config(), key)))
+        setattr(cfg, key, convert(key, raw, getattr(defaults, key)))
     cfg.validate()
     return cfg
 

@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from argus.schema import calibration_keys, cameras_in, depth_key, image_key
+from argus.schema import DEPTH_SCALE_TO_M, calibration_keys, cameras_in, check_depth_unit, depth_key, image_key
 
 NEW_ROLLOUT_OPTION = "lerobot_new_rollout"  # lerobot.envs.utils: marks rollout()'s own resets
 
@@ -24,9 +24,7 @@ class LeRobotLayout(gym.Wrapper):
 
     def __init__(self, env, depth_unit: str = "mm") -> None:
         super().__init__(env)
-        if depth_unit not in ("m", "mm"):
-            raise ValueError(f"depth_unit must be 'm' or 'mm'; got {depth_unit!r}")
-        self.depth_scale = 1000.0 if depth_unit == "mm" else 1.0
+        self.depth_scale = 1.0 / DEPTH_SCALE_TO_M[check_depth_unit(depth_unit)]  # metres -> the policy's unit
         self._max_episode_steps = env.max_episode_steps
         src = env.observation_space.spaces
         cams = cameras_in(src)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from argus_bench.cameras import CAMERA_NAMES  # noqa: F401  (this module's API)
+
 WORKSPACE_CENTER = np.array([0.5, 0.0, 0.0])
 """Point every camera looks at (on the table top), metres in the world frame."""
 
@@ -34,7 +36,6 @@ TASK_GEOMETRY: dict[str, dict[str, float]] = {
 }
 """Object sizes of each task's scene (m); the tasks' success checks and experts read the same numbers."""
 
-CAMERA_NAMES = ("cam0", "cam1")
 
 _COLORS = {
     "red": "0.85 0.15 0.12 1",
