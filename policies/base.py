@@ -245,12 +245,11 @@ class ArgusPolicyMixin:
         rebuildable reconstruction (as train.py's checkpoints)."""
         from huggingface_hub import save_torch_state_dict
 
-        from policies.checkpoint import frozen_prefixes
+        from policies.checkpoint import policy_state_dict
 
         self.config._save_pretrained(Path(save_directory))
-        sd = self.state_dict() if state_dict is None else state_dict  # type: ignore[attr-defined]
-        skip = tuple(frozen_prefixes(self))  # type: ignore[arg-type]
-        sd = {k: v.detach().cpu().contiguous() for k, v in sd.items() if not (skip and k.startswith(skip))}
+        sd = policy_state_dict(self, state_dict)  # type: ignore[arg-type]
+        sd = {k: v.detach().cpu().contiguous() for k, v in sd.items()}
         total = sum(t.numel() * t.element_size() for t in sd.values())
         save_torch_state_dict(sd, str(save_directory), max_shard_size=max(total, 1))
 

@@ -9,7 +9,7 @@ written to a temporary sibling, fsync'ed and renamed, so a crash never leaves a 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ from argus.io import atomic_torch_save, atomic_write_text, json_hash  # noqa: F4
 from training import engine
 from training.engine import rng_state, set_rng_state  # noqa: F401 - re-exported: the one implementation
 
-__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature",
+__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature", "ema_pairs",
            "code_version", "config_hash", "load_checkpoint", "load_weights", "policy_state_dict", "reconstruction_identity",
            "rng_state", "set_rng_state"]
 
@@ -96,10 +96,12 @@ def frozen_prefixes(policy: nn.Module) -> list[str]:
     return [f"{n}." for n, m in policy.named_modules() if isinstance(m, Reconstruction) and m.reloadable and n]
 
 
-def policy_state_dict(policy: nn.Module) -> dict[str, Any]:
-    """``policy.state_dict()`` without the frozen, rebuildable reconstruction (see :func:`frozen_prefixes`)."""
+def policy_state_dict(policy: nn.Module, state_dict: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """``state_dict`` (default ``policy.state_dict()``) without the frozen, rebuildable reconstruction of ``policy``
+    (see :func:`frozen_prefixes`)."""
     skip = tuple(frozen_prefixes(policy))
-    return {k: v for k, v in policy.state_dict().items() if not (skip and k.startswith(skip))}
+    sd = policy.state_dict() if state_dict is None else state_dict
+    return {k: v for k, v in sd.items() if not (skip and k.startswith(skip))}
 
 
 def reconstruction_identity(policy: nn.Module) -> dict[str, Any] | None:
@@ -108,6 +110,19 @@ def reconstruction_identity(policy: nn.Module) -> dict[str, Any] | None:
 
     recs = [m for m in policy.modules() if isinstance(m, Reconstruction)]
     return recs[0].identity() if recs else None
+
+
+def ema_pairs(policy: nn.Module, shadow: Sequence[torch.Tensor], where: str) -> list[tuple[str, nn.Parameter, torch.Tensor]]:
+    """``(name, parameter, shadow)`` for each trainable parameter of ``policy``, in order, with the EMA's shadow copy
+    (train.py's EMA runs over exactly these). ValueError naming ``where`` when the counts or a shape differ."""
+    named = [(n, p) for n, p in policy.named_parameters() if p.requires_grad]
+    shadow = list(shadow)
+    if len(shadow) != len(named):
+        raise ValueError(f"{where}: EMA holds {len(shadow)} tensors for {len(named)} trainable parameters")
+    for (n, p), s in zip(named, shadow):
+        if s.shape != p.shape:
+            raise ValueError(f"{where}: EMA tensor for {n} must be {list(p.shape)}; got {list(s.shape)}")
+    return [(n, p, s) for (n, p), s in zip(named, shadow)]
 
 
 def load_weights(policy: nn.Module, state: Mapping[str, Any], path: str | Path) -> None:

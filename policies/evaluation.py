@@ -21,7 +21,7 @@ from argus.schema import is_depth_key
 from policies.build import rebuild_policy
 from policies.preprocess import ArgusPreprocess
 from policies.checkpoint import (
-    atomic_write_text, check_reconstruction, code_version, config_hash, load_checkpoint, load_weights,
+    atomic_write_text, check_reconstruction, code_version, config_hash, ema_pairs, load_checkpoint, load_weights,
 )
 from policies.distributed import available_cores, resolve_device
 
@@ -46,12 +46,8 @@ def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_
     check_reconstruction(ckpt["signature"].get("reconstruction"), policy, checkpoint)
     load_weights(policy, ckpt["model"], checkpoint)
     if use_ema and ckpt.get("ema") is not None:
-        shadow = ckpt["ema"]["shadow_params"]
-        params = [p for p in policy.parameters() if p.requires_grad]
-        if len(shadow) != len(params):
-            raise ValueError(f"checkpoint {checkpoint}: EMA holds {len(shadow)} tensors for {len(params)} parameters")
         with torch.no_grad():
-            for p, s in zip(params, shadow):
+            for _, p, s in ema_pairs(policy, ckpt["ema"]["shadow_params"], f"checkpoint {checkpoint}"):
                 p.copy_(s)
     return policy.to(device).eval(), ckpt
 

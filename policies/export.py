@@ -14,37 +14,27 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from torch import Tensor, nn
 
-from policies.checkpoint import policy_state_dict
+from policies.checkpoint import ema_pairs, policy_state_dict
 
 __all__ = ["ema_state_dict", "export_pretrained"]
 
 
-def ema_state_dict(policy: nn.Module, ema: Any | None, params: Sequence[nn.Parameter] | None = None) -> dict[str, Tensor]:
+def ema_state_dict(policy: nn.Module, ema: Any | None) -> dict[str, Tensor]:
     """The policy's state dict (frozen reconstruction left out) with its trainable parameters replaced by the
-    EMA's shadow copies (diffusers ``EMAModel`` over ``params``, default: the trainable parameters, in order)."""
+    EMA's shadow copies (the EMA of train.py runs over the trainable parameters, in order)."""
     sd = policy_state_dict(policy)
-    if ema is None:
-        return sd
-    names = [n for n, p in policy.named_parameters() if p.requires_grad]
-    params = list(params) if params is not None else [p for p in policy.parameters() if p.requires_grad]
-    shadow = list(ema.shadow_params)
-    if len(shadow) != len(params) or len(names) != len(params):
-        raise ValueError(f"ema holds {len(shadow)} tensors for {len(params)} trainable parameters ({len(names)} named)")
-    for n, p, s in zip(names, params, shadow):
-        if s.shape != p.shape:
-            raise ValueError(f"ema tensor for {n} must be {list(p.shape)}; got {list(s.shape)}")
-        sd[n] = s.detach()
+    if ema is not None:
+        sd.update({n: s.detach() for n, _, s in ema_pairs(policy, ema.shadow_params, "ema")})
     return sd
 
 
-def export_pretrained(policy: nn.Module, out_dir: str | Path, ema: Any | None = None,
-                      params: Sequence[nn.Parameter] | None = None) -> Path:
+def export_pretrained(policy: nn.Module, out_dir: str | Path, ema: Any | None = None) -> Path:
     """Write ``policy`` (EMA weights when ``ema`` is given) as a LeRobot ``pretrained_model`` folder at ``out_dir``."""
     from policies.base import ArgusPolicyMixin
     from policies.processor import make_argus_pre_post_processors
@@ -62,7 +52,7 @@ def export_pretrained(policy: nn.Module, out_dir: str | Path, ema: Any | None = 
         shutil.rmtree(p, ignore_errors=True)
     tmp.mkdir()
     try:
-        policy.save_pretrained(tmp, state_dict=ema_state_dict(policy, ema, params))
+        policy.save_pretrained(tmp, state_dict=ema_state_dict(policy, ema))
         pre, post = make_argus_pre_post_processors(policy.config)
         pre.save_pretrained(tmp)
         post.save_pretrained(tmp)

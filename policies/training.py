@@ -200,7 +200,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
             if dist.enabled:
                 ck.update(world_size=dist.world_size, rng_per_rank=rngs)
             atomic_torch_save(ck, path)
-            export_pretrained(policy, out_dir / "pretrained_model", ema, params)  # LeRobot's format (EMA weights)
+            export_pretrained(policy, out_dir / "pretrained_model", ema)  # LeRobot's format (EMA weights)
             if keep is not None:  # for evaluation only (learning curves): no optimizer / scheduler / RNG state
                 atomic_torch_save({k: v for k, v in ck.items() if k not in ("optimizer", "scheduler", "rng", "rng_per_rank")}, keep)
         dist.barrier()
