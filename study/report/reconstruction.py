@@ -22,10 +22,10 @@ ROTATION_BINS_DEG = (0.0, 3.0, 6.0, 10.0, 20.0, 180.0)
 def committed_sha256(path: str | Path | None = None) -> str | None:
     """sha256 of the committed benchmark VGGT (``<repo>/checkpoints/vggt_bench/model.safetensors`` unless
     ``path``), None when absent."""
-    import hashlib
+    from argus.reconstruction.vggt import file_sha256  # the hash the reconstruction evaluation records
 
     p = Path(path) if path is not None else checkpoints_dir() / "vggt_bench" / "model.safetensors"
-    return hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else None
+    return file_sha256(p) if p.is_file() else None
 
 
 def reconstruction_markdown(path: str | Path, committed: str | None = None) -> str:

@@ -162,8 +162,8 @@ def export_model(model: VGGT, out_dir: str | Path, image_size: Sequence[int], ex
 def _episodes(root: str, every: int) -> tuple[list[int], list[int]]:
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
     n = int(info["total_episodes"])
-    held = [e for e in range(n) if every and e % every == every - 1]
-    return [e for e in range(n) if e not in set(held)], held
+    is_held = [bool(every) and e % every == every - 1 for e in range(n)]
+    return [e for e in range(n) if not is_held[e]], [e for e in range(n) if is_held[e]]
 
 
 def _run_hash(cfg: Mapping[str, Any]) -> str:
@@ -243,10 +243,13 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
     model.train()
     for n in frozen:  # frozen modules stay in eval mode (the official freeze locks them)
         model.get_submodule(n).eval()
+    clip = float(o.get("grad_clip") or 0)
+    batches_epoch, batches = None, []
     with metrics:
         while step < steps:
-            train_set.set_epoch(epoch)
-            batches = _batches(len(train_set), bs, seed, epoch)
+            if batches_epoch != epoch:  # the data order is a function of (seed, epoch): drawn once per epoch
+                train_set.set_epoch(epoch)
+                batches, batches_epoch = _batches(len(train_set), bs, seed, epoch), epoch
             if not batches:
                 raise ValueError(f"batch_size must be <= the {len(train_set)} training samples; got {bs}")
             if batch_in_epoch >= len(batches):
@@ -261,7 +264,6 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
                 raise FloatingPointError(f"loss is {float(loss)} at step {step + 1}; lower optim.lr")
             opt.zero_grad(set_to_none=True)
             loss.backward()
-            clip = float(o.get("grad_clip") or 0)
             if clip > 0:
                 for ps in groups.values():
                     if ps:
@@ -283,16 +285,15 @@ def finetune(cfg: Mapping[str, Any]) -> dict[str, Any]:
                 return {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": model, "stopped": True}
     if ema is not None:  # training is over: the averages replace the weights (no second copy of the model)
         ema.copy_to(params)
-    final = model
-    result: dict[str, Any] = {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": final,
+    result: dict[str, Any] = {"steps": step, "losses": losses, "checkpoint": str(ckpt_path), "model": model,
                               "seconds": seconds + time.perf_counter() - t0}
     if val_set is not None and cfg.get("evaluate", True):
-        ev = evaluate(final, val_set, device=dev)
+        ev = evaluate(model, val_set, device=dev)
         atomic_write_text(json.dumps(ev, indent=1), out_dir / "eval.json")
         log.info("held-out: %s", ev)
         result["eval"] = ev
     if cfg.get("export", True):
-        result["export"] = str(export_model(final, out_dir / "export", d["image_size"], {
+        result["export"] = str(export_model(model, out_dir / "export", d["image_size"], {
             "steps": step, "train_seconds": result["seconds"], "data": roots, "eval": result.get("eval"),
             "init": str(m["weights"]) if m.get("weights") else None}))
     return result
