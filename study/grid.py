@@ -8,7 +8,7 @@
 
 A cell is (task, regime, method, seed) on a benchmark (the task names it); the methods are the study rows, ``configs/row/<method>.yaml``
 (:mod:`study.rows`: dp_none, dp_argus, dp_kyc, dp_vista_depth by default; also dp_kyc_absolute,
-dp_argus_features, dp_argus_learned_camera, dp_argus_vggt, dda_none, dda_argus). Each runs
+dp_argus_features, dp_argus_learned_camera, dp_argus_vggt, dp_argus_vggt_calib, dda_none, dda_argus). Each runs
 ``train.py experiment=<experiment> row=<method>`` (rows of another head: ``experiment=<experiment>_<head>``,
 e.g. ``cpu_dda``; on Meta-World ``<experiment>_metaworld``, e.g. ``cpu_metaworld``) in
 ``<runs_dir>/[metaworld/]<task>/<regime>/<method>/seed<S>``; after its last step the run evaluates itself

@@ -21,7 +21,7 @@ from argus.io import atomic_write_text
 from study.report.cells import demos_points, load_cells, load_curves
 from study.report.charts import curves_figure, demos_figure, study_figure
 from study.report.readme import rewrite_block
-from study.report.reconstruction import committed_sha256, reconstruction_markdown
+from study.report.reconstruction import committed_checkpoints, reconstruction_markdown
 from study.report.tables import curves_markdown, demos_markdown, headline_markdown, offset_table, report, study_markdown
 
 __all__ = ["main", "study_report"]
@@ -49,7 +49,7 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         md += "\n" + demos_markdown(demos, dpng.name)
     recs = sorted((Path(results_dir) / "vggt_bench").glob("*.json"))
     if recs:
-        committed = committed_sha256()  # 25 MB hashed once, not per file
+        committed = committed_checkpoints()  # each 25 MB file hashed once, not per results file
         md += "\n## RGB only: the benchmark's VGGT against sensor depth\n\n" + "\n".join(
             reconstruction_markdown(r, committed) for r in recs)
     atomic_write_text(md, out)

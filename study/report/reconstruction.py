@@ -14,7 +14,8 @@ import numpy as np
 from argus_bench.tabletop.cameras import REGIONS
 from study.paths import checkpoints_dir
 
-__all__ = ["ROTATION_BINS_DEG", "committed_sha256", "reconstruction_markdown", "scale_by_rotation_markdown"]
+__all__ = ["ROTATION_BINS_DEG", "committed_checkpoints", "committed_sha256", "reconstruction_markdown",
+           "scale_by_rotation_markdown"]
 
 ROTATION_BINS_DEG = (0.0, 3.0, 6.0, 10.0, 20.0, 180.0)
 
@@ -28,13 +29,27 @@ def committed_sha256(path: str | Path | None = None) -> str | None:
     return file_sha256(p) if p.is_file() else None
 
 
-def reconstruction_markdown(path: str | Path, committed: str | None = None) -> str:
+def committed_checkpoints(root: str | Path | None = None) -> dict[str, str]:
+    """sha256 -> ``checkpoints/<name>`` for every committed benchmark VGGT (``vggt_bench``, ``vggt_bench_calib``,
+    ...: the directories ``vggt_bench*`` under ``root``, default ``<repo>/checkpoints``)."""
+    base = Path(root) if root is not None else checkpoints_dir()
+    out: dict[str, str] = {}
+    for d in sorted(base.glob("vggt_bench*")):
+        sha = committed_sha256(d / "model.safetensors")
+        if sha is not None:
+            out[sha] = f"checkpoints/{d.name}"
+    return out
+
+
+def reconstruction_markdown(path: str | Path, committed: Mapping[str, str] | str | None = None) -> str:
     """The RGB-only backend against sensor depth (:mod:`study.reconstruction_eval`'s JSON) as markdown;
-    ``committed``: the sha256 of the committed checkpoint (the file whose model it is says so)."""
+    ``committed``: sha256 -> name of the committed checkpoints (:func:`committed_checkpoints`; a bare sha256
+    means ``checkpoints/vggt_bench``): the file whose model one of them is says so."""
     d = json.loads(Path(path).read_text())
     t = d.get("targets", {})
     model = d.get("model", {})
-    mark = " **This is the committed `checkpoints/vggt_bench`.**" if committed and d.get("sha256") == committed else ""
+    named = {committed: "checkpoints/vggt_bench"} if isinstance(committed, str) else dict(committed or {})
+    mark = f" **This is the committed `{named[d['sha256']]}`.**" if d.get("sha256") in named else ""
     data = model.get("data")
     lines = [f"### `{Path(path).as_posix()}`", "",
              f"`{d['weights']}` ({model.get('steps', '?')} steps, {float(model.get('train_seconds', 0)) / 60:.0f} min of training"

@@ -75,3 +75,32 @@ def test_scale_error_by_rotation_bins_a_hand_made_result():
     md = scale_by_rotation_markdown(result, bins=(0.0, 3.0, 6.0, 180.0))
     assert md.splitlines()[0] == "| rotation error | 0-3 deg | 3-6 deg | 6-180 deg |"
     assert md.splitlines()[2] == "| scale error | 0.20 (n=1) | 0.30 (n=1) | 1.00 (n=1) |"
+
+
+def test_report_names_whichever_committed_checkpoint_a_file_measured(tmp_path):
+    """Each committed benchmark VGGT (checkpoints/vggt_bench*, by hash) marks the results file of its own model."""
+    import json
+
+    from argus.reconstruction.vggt import file_sha256
+    from study.report.reconstruction import committed_checkpoints, reconstruction_markdown
+
+    for name, payload in (("vggt_bench", b"eq1"), ("vggt_bench_calib", b"calib"), ("other", b"x")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "model.safetensors").write_bytes(payload)
+    committed = committed_checkpoints(tmp_path)
+    assert sorted(committed.values()) == ["checkpoints/vggt_bench", "checkpoints/vggt_bench_calib"]
+    cell = {"depth_abs_rel": 0.1, "psnr_db": 20.0, "coverage_ratio": 0.9,
+            "views": {"rotation_deg": [0.0], "scale_error": [0.0, 0.0]}}
+    summary = {"canonical_depth_abs_rel": 0.1, "canonical_psnr_db": 20.0, "coverage_ratio": 0.9,
+               "coverage_ratio_min_region": 0.8, "view_depth_abs_rel_median": 0.1, "view_scale_error_median": 0.0,
+               "view_depth_abs_rel_median_scaled": 0.1, "rotation_error_deg_median": 0.0,
+               "translation_dir_error_deg_median": 0.0,
+               "per_task_region": {"pick_place": {r: cell for r in "abcde"}}}
+    result = tmp_path / "r.json"
+    for folder, name in (("vggt_bench_calib", "checkpoints/vggt_bench_calib"), ("vggt_bench", "checkpoints/vggt_bench"),
+                         ("other", None)):
+        sha = file_sha256(tmp_path / folder / "model.safetensors")
+        result.write_text(json.dumps({"weights": "w", "tasks": ["pick_place"], "layouts": 1, "frames": [0], "sha256": sha,
+                                      "results": {"known_poses": summary}}))
+        md = reconstruction_markdown(result, committed)
+        assert (f"This is the committed `{name}`" in md) if name else "This is the committed" not in md

@@ -29,6 +29,8 @@ OLD_ROWS = {
     "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
     "dp_argus_vggt": ("policy=dp", "preprocess=argus", "reconstruction=vggt", "reconstruction.weights=checkpoints/vggt_bench",
                       "reconstruction.image_width=null"),
+    "dp_argus_vggt_calib": ("policy=dp", "preprocess=argus", "reconstruction=vggt",  # issue 24
+                            "reconstruction.weights=checkpoints/vggt_bench_calib", "reconstruction.image_width=null"),
     "dda_none": ("policy=dda", "preprocess=none"),
     "dda_argus": ("policy=dda", "preprocess=argus"),
 }
