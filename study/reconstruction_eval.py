@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, get_args
 
@@ -38,7 +38,7 @@ from argus.cli import parse_kv, run_tool, to_int, to_list
 from argus.geometry import rotation_angle_deg
 from study.paths import config_dir
 
-__all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "view_metrics"]
+__all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "pool_canonical", "view_metrics"]
 
 DEFAULTS: dict[str, str] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": "10",
                             "frames": "0,25,50", "seed": "0", "align": "known_poses,pair,depth_consistency", "image_size": "64",
@@ -64,6 +64,24 @@ def canonical_metrics(ref_image: Tensor, ref_depth: Tensor, ref_alpha: Tensor, i
             "psnr_db": float(10 * math.log10(1.0 / max(mse, 1e-12))),
             "coverage_ratio": float(cov.sum()) / max(float(ref_cov.sum()), 1.0),
             "co_covered_pixels": n, "reference_pixels": int(ref_cov.sum())}
+
+
+def pool_canonical(cells: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Pool :func:`canonical_metrics` over cells (task x region): depth AbsRel and PSNR (through the mean squared
+    error) weighted by co-covered pixels, coverage by reference pixels, and the worst cell's coverage. A cell that
+    the render does not cover at all counts in the coverage and has no weight in the rest; none covered: NaN."""
+    w = np.array([c["co_covered_pixels"] for c in cells], float)
+    hit = [c for c, wi in zip(cells, w) if wi > 0]
+    if hit:
+        wh = w[w > 0]
+        absrel = float(np.average([c["depth_abs_rel"] for c in hit], weights=wh))
+        psnr = float(-10 * np.log10(np.average([10 ** (-c["psnr_db"] / 10) for c in hit], weights=wh)))
+    else:
+        absrel = psnr = math.nan
+    ref = sum(c["reference_pixels"] for c in cells)
+    return {"canonical_depth_abs_rel": absrel, "canonical_psnr_db": psnr,
+            "coverage_ratio": float(sum(c["coverage_ratio"] * c["reference_pixels"] for c in cells) / max(ref, 1)),
+            "coverage_ratio_min_region": float(min(c["coverage_ratio"] for c in cells))}
 
 
 def view_metrics(rec, scale: Tensor, sensor_depth: Tensor, K_in: Tensor, T_world_cam: Tensor) -> dict[str, list[float]]:
@@ -177,15 +195,8 @@ def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: S
     summary: dict[str, Any] = {}
     for a in aligns:
         cells = [c for t in res[a].values() for c in t.values()]
-        w = np.array([c["co_covered_pixels"] for c in cells], float)
-        w = w if w.sum() > 0 else np.ones_like(w)
-        pool = lambda key: float(np.average([c[key] for c in cells], weights=w))  # noqa: E731
-        mse = np.average([10 ** (-c["psnr_db"] / 10) for c in cells], weights=w)
         views = {k: [x for c in cells for x in c["views"][k]] for k in cells[0]["views"]}
-        summary[a] = {"canonical_depth_abs_rel": pool("depth_abs_rel"), "canonical_psnr_db": float(-10 * np.log10(mse)),
-                      "coverage_ratio": float(sum(c["coverage_ratio"] * c["reference_pixels"] for c in cells)
-                                              / max(sum(c["reference_pixels"] for c in cells), 1)),
-                      "coverage_ratio_min_region": float(min(c["coverage_ratio"] for c in cells)),
+        summary[a] = {**pool_canonical(cells),
                       "view_depth_abs_rel_median": float(np.median(views["depth_abs_rel"])),
                       "view_scale_error_median": float(np.median(views["scale_error"])),
                       "view_depth_abs_rel_median_scaled": float(np.median(views["depth_abs_rel_median_scaled"])),

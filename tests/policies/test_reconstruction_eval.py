@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -104,3 +105,17 @@ def test_report_names_whichever_committed_checkpoint_a_file_measured(tmp_path):
                                       "results": {"known_poses": summary}}))
         md = reconstruction_markdown(result, committed)
         assert (f"This is the committed `{name}`" in md) if name else "This is the committed" not in md
+
+
+def test_pooling_gives_an_uncovered_region_no_weight_but_counts_its_coverage():
+    from study.reconstruction_eval import pool_canonical
+
+    a = {"depth_abs_rel": 0.1, "psnr_db": 20.0, "coverage_ratio": 1.0, "co_covered_pixels": 300, "reference_pixels": 300}
+    b = {"depth_abs_rel": 0.3, "psnr_db": 10.0, "coverage_ratio": 0.5, "co_covered_pixels": 100, "reference_pixels": 200}
+    empty = {"depth_abs_rel": float("nan"), "psnr_db": float("nan"), "coverage_ratio": 0.0, "co_covered_pixels": 0,
+             "reference_pixels": 500}
+    p = pool_canonical([a, b, empty])
+    assert p["canonical_depth_abs_rel"] == pytest.approx((0.1 * 300 + 0.3 * 100) / 400)
+    assert p["canonical_psnr_db"] == pytest.approx(-10 * np.log10((300 * 0.01 + 100 * 0.1) / 400))
+    assert p["coverage_ratio"] == pytest.approx((300 + 100) / 1000) and p["coverage_ratio_min_region"] == 0.0
+    assert np.isnan(pool_canonical([empty])["canonical_depth_abs_rel"])
