@@ -69,7 +69,8 @@ def reconstruction_markdown(path: str | Path, committed: Mapping[str, str] | str
                      f"| {'–' if best is None else f'{best:.3f}'} "
                      f"| {r['view_scale_error_median']:.3f} | {r['rotation_error_deg_median']:.1f} "
                      f"| {r['translation_dir_error_deg_median']:.1f} |")
-    if "pair" in d["results"]:  # equation 1: its scale is only as good as the predicted relative pose
+    # equation 1: its scale is only as good as the predicted relative pose (a calibration-conditioned model is given it)
+    if "pair" in d["results"] and not model.get("calibration_conditioned"):
         lines += ["", "Equation 1's scale error by the predicted relative rotation's error (pair alignment; per bin the "
                   "median over samples of the mean scale error of a sample's views, and the number of samples):", "",
                   scale_by_rotation_markdown(d["results"]["pair"])]
