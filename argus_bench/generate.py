@@ -55,6 +55,8 @@ _HELP_OPTIONS = {
     "image_size": "square image size of both cameras (128 default, 224 possible)",
     "max_attempts": "expert attempts per demonstration before giving up",
     "repose_every": "k > 0: a new camera pair every k frames (diverse regime; 3D-model training data, not policies)",
+    "repose_pairs": "with repose_every: band (pairs anywhere on the band) or local (region-sized pairs: the "
+                    "evaluation's baselines, anywhere on the band)",
 }
 
 

@@ -97,6 +97,22 @@ FIXED_POSES: tuple[CameraPose, CameraPose] = (
 
 REGIMES = ("fixed", "diverse")
 
+LOCAL_HALF_WIDTHS: tuple[float, float] = (16.0, 9.0)
+"""(azimuth, elevation) half widths, degrees, of :func:`local_pair`'s window: those of the evaluation regions."""
+
+
+def local_pair(rng: np.random.Generator, fovy: float = DEFAULT_FOVY) -> list[CameraPose]:
+    """A camera pair inside a region-sized window centred at a random place on the band (3D-model training data).
+
+    The band's pairs (``diverse``) are far apart (baseline median 0.62 m); a region's pairs are close (0.16 m).
+    A model that learns depth in units of the known baseline must see both kinds; these pairs have the regions'
+    baselines at every azimuth and elevation of the diverse regime.
+    """
+    ha, he = LOCAL_HALF_WIDTHS
+    az = float(rng.uniform(BAND.azimuth[0] + ha, BAND.azimuth[1] - ha))
+    el = float(rng.uniform(BAND.elevation[0] + he, BAND.elevation[1] - he))
+    return Region("local", azimuth=az, elevation=el, half_azimuth=ha, half_elevation=he).sample_pair(rng, fovy=fovy)
+
 
 @dataclass
 class CameraSampler:

@@ -337,6 +337,33 @@ def test_repose_every_draws_a_new_pair_every_k_frames():
     env.close()
 
 
+def test_local_pairs_have_the_regions_baselines_anywhere_on_the_band():
+    """repose_pairs=local: every pair (the first included) is region-sized, at any place of the diverse band."""
+    from argus_bench.tabletop.cameras import BAND, CameraSampler, local_pair
+    from argus_bench.tabletop.dataset import GenerateConfig, record_demo
+
+    rng = np.random.default_rng(0)
+    base = lambda pair: float(np.linalg.norm(np.asarray(pair[0].eye) - np.asarray(pair[1].eye)))  # noqa: E731
+    local = [local_pair(rng) for _ in range(200)]
+    region = [CameraSampler("c").sample(rng) for _ in range(200)]
+    band = [CameraSampler("diverse").sample(rng) for _ in range(200)]
+    assert abs(np.median([base(p) for p in local]) - np.median([base(p) for p in region])) < 0.03
+    assert np.median([base(p) for p in band]) > 2.5 * np.median([base(p) for p in local])
+    az = np.array([p[0].spherical()[0] for p in local])
+    assert az.min() < BAND.azimuth[0] + 40 and az.max() > BAND.azimuth[1] - 40  # the whole band, not one region
+    env = TabletopEnv("pick_place", image_size=32)
+    frames, ok = record_demo(env, 3, "diverse", repose_every=4, repose_pairs="local")
+    env.close()
+    assert ok
+    eye = lambda f, c: np.asarray(f[f"camera.{c}.T_world_cam"]).reshape(4, 4)[:3, 3]  # noqa: E731
+    b = np.array([np.linalg.norm(eye(f, "cam0") - eye(f, "cam1")) for f in frames])
+    assert b.max() < 0.4 and len({round(x, 6) for x in b}) >= len(frames) // 4
+    with pytest.raises(ValueError, match="repose_pairs"):
+        GenerateConfig(regime="diverse", repose_every=4, repose_pairs="wide").validate()
+    with pytest.raises(ValueError, match="repose_pairs=local needs repose_every"):
+        GenerateConfig(regime="diverse", repose_pairs="local").validate()
+
+
 def test_interrupted_generation_leaves_no_corrupt_dataset(tmp_path):
     from lerobot.datasets import LeRobotDataset
 
