@@ -41,14 +41,14 @@ def committed_checkpoints(root: str | Path | None = None) -> dict[str, str]:
     return out
 
 
-def reconstruction_markdown(path: str | Path, committed: Mapping[str, str] | str | None = None) -> str:
+def reconstruction_markdown(path: str | Path, committed: Mapping[str, str] | None = None) -> str:
     """The RGB-only backend against sensor depth (:mod:`study.reconstruction_eval`'s JSON) as markdown;
-    ``committed``: sha256 -> name of the committed checkpoints (:func:`committed_checkpoints`; a bare sha256
-    means ``checkpoints/vggt_bench``): the file whose model one of them is says so."""
+    ``committed``: sha256 -> name of the committed checkpoints (:func:`committed_checkpoints`): the file whose
+    model one of them is says so."""
     d = json.loads(Path(path).read_text())
     t = d.get("targets", {})
     model = d.get("model", {})
-    named = {committed: "checkpoints/vggt_bench"} if isinstance(committed, str) else dict(committed or {})
+    named = committed or {}
     mark = f" **This is the committed `{named[d['sha256']]}`.**" if d.get("sha256") in named else ""
     data = model.get("data")
     lines = [f"### `{Path(path).as_posix()}`", "",
