@@ -27,7 +27,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from argus.geometry import camera_centers, invert_rigid, make_pose, pixel_rays, transform_points, umeyama, unproject_depth
+from argus.geometry import (camera_centers, invert_rigid, largest_baseline_pair, make_pose, pixel_rays, transform_points,
+                            umeyama, unproject_depth)
 from argus.reconstruction.base import ReconstructionOutput
 
 __all__ = ["AlignedCloud", "metric_scale", "pair_transform", "umeyama_transform", "consistency_scale", "per_view_scales",
@@ -66,19 +67,6 @@ class AlignedCloud:
     grid: tuple[int, int, int] = (0, 0, 0)
     """``(V, h, w)``: the reconstruction grid the N points come from, in order (N = V * h * w)."""
     view_scale: Tensor | None = None
-
-
-def largest_baseline_pair(T_world_cam: Tensor) -> tuple[Tensor, Tensor]:
-    """Indices ``a, b [B]`` of the two cameras farthest apart, and that distance ``[B]``.
-
-    Args:
-        T_world_cam: ``[B, V, 4, 4]``, V >= 2.
-    """
-    c = camera_centers(T_world_cam)
-    B, V, _ = c.shape
-    d = torch.cdist(c.double(), c.double()).view(B, V * V)
-    best = d.argmax(-1)
-    return torch.stack([best // V, best % V], dim=-1), d.gather(-1, best[:, None])[:, 0].to(c.dtype)
 
 
 def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor]:

@@ -23,6 +23,7 @@ __all__ = [
     "transform_points",
     "invert_rigid",
     "camera_centers",
+    "largest_baseline_pair",
     "make_pose",
     "look_at",
     "spherical_direction",
@@ -69,6 +70,19 @@ def invert_rigid(T: Tensor) -> Tensor:
 def camera_centers(T_world_cam: Tensor) -> Tensor:
     """Camera centres ``[..., 3]`` in the world: the translation of ``T_world_cam``."""
     return T_world_cam[..., :3, 3]
+
+
+def largest_baseline_pair(T_world_cam: Tensor) -> tuple[Tensor, Tensor]:
+    """Indices ``a, b [B]`` of the two cameras farthest apart, and that distance ``[B]``.
+
+    Args:
+        T_world_cam: ``[B, V, 4, 4]``, V >= 2.
+    """
+    c = camera_centers(T_world_cam)
+    B, V, _ = c.shape
+    d = torch.cdist(c.double(), c.double()).view(B, V * V)
+    best = d.argmax(-1)
+    return torch.stack([best // V, best % V], dim=-1), d.gather(-1, best[:, None])[:, 0].to(c.dtype)
 
 
 def make_pose(R: Tensor, t: Tensor) -> Tensor:

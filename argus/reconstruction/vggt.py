@@ -27,7 +27,7 @@ from typing import Any, Literal
 import torch
 from torch import Tensor
 
-from argus.align import MIN_BASELINE, largest_baseline_pair
+from argus.align import MIN_BASELINE
 from argus.checks import check_shape
 from argus.geometry import invert_rigid
 from argus.models.vggt import (
@@ -42,6 +42,7 @@ from argus.models.vggt import (
     unproject_depth_map_to_point_map,
     vggt_to_argus_intrinsics,
 )
+from argus.models.vggt.calibration import known_cameras_in_baseline_units
 from argus.models.vggt.loading import EXPORT_META
 from argus.reconstruction.base import Reconstruction, ReconstructionOutput
 
@@ -212,12 +213,10 @@ class VGGTReconstruction(Reconstruction):
                 raise ValueError("extrinsics: a calibration-conditioned VGGT needs the known T_world_cam [B, V, 4, 4]; got None")
             check_shape(extrinsics, "extrinsics", (dims["B"], dims["V"], 4, 4), f"[B, V, 4, 4] with B={dims['B']}, V={dims['V']}")
             T_first_cam = invert_rigid(extrinsics[:, :1].float()) @ extrinsics.float()  # metres, first camera's frame
-            b = largest_baseline_pair(T_first_cam)[1]  # [B] metres
+            T_cam_first, b = known_cameras_in_baseline_units(invert_rigid(extrinsics.float()))  # b [B] metres
             if bool((b < MIN_BASELINE).any()):
                 raise ValueError("extrinsics: the cameras coincide; a calibration-conditioned VGGT needs a baseline")
-            unit = T_first_cam.clone()
-            unit[..., :3, 3] = unit[..., :3, 3] / b[:, None, None]
-            known = (invert_rigid(unit)[..., :3, :4], argus_to_vggt_intrinsics(pre.intrinsics))
+            known = (T_cam_first, argus_to_vggt_intrinsics(pre.intrinsics))
         out = self.model(
             pre.images,
             heads=self.heads,

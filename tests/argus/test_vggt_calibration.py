@@ -95,6 +95,25 @@ def test_known_poses_fix_the_scale(configs, views):
     torch.testing.assert_close(cam[..., 2], o1.depth, rtol=1e-4, atol=1e-5)
 
 
+def test_baseline_units_closed_form():
+    """Three cameras on a line, 0.3 m and 0.5 m from the first: the unit is the 0.8 m pair; camera 2's centre sits
+    at 0.5 / 0.8 of it in the first camera's frame, rotations unchanged, whatever world frame the poses are in."""
+    from argus.geometry import make_pose
+    from argus.models.vggt.calibration import known_cameras_in_baseline_units
+
+    yaw = torch.tensor(0.4)
+    R = torch.tensor([[torch.cos(yaw), -torch.sin(yaw), 0.0], [torch.sin(yaw), torch.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    centres = torch.tensor([[0.0, 0.0, 0.0], [-0.3, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    T_world_cam = make_pose(R.expand(3, 3, 3), centres)[None]  # [1, 3, 4, 4], all three cameras share R
+    shift = make_pose(torch.eye(3), torch.tensor([2.0, -1.0, 0.5]))  # another world frame: the same answer
+    for T in (T_world_cam, shift @ T_world_cam):
+        extr, b = known_cameras_in_baseline_units(invert_rigid(T))
+        torch.testing.assert_close(b, torch.tensor([0.8]))
+        torch.testing.assert_close(extr[0, :, :3, :3], torch.eye(3).expand(3, 3, 3), atol=1e-6, rtol=0)
+        centre_2 = -(extr[0, 2, :3, :3].T @ extr[0, 2, :3, 3])  # in the first camera's frame, baseline units
+        torch.testing.assert_close(centre_2, R.T @ torch.tensor([0.5, 0.0, 0.0]) / 0.8, atol=1e-6, rtol=0)
+
+
 def test_export_records_it_and_reloads_strictly(tmp_path, configs, views):
     from training.vggt.train import export_model
 

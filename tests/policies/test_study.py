@@ -31,6 +31,8 @@ OLD_ROWS = {
                       "reconstruction.image_width=null"),
     "dp_argus_vggt_calib": ("policy=dp", "preprocess=argus", "reconstruction=vggt",  # issue 24
                             "reconstruction.weights=checkpoints/vggt_bench_calib", "reconstruction.image_width=null"),
+    "dp_argus_vggt_calib_mixed": ("policy=dp", "preprocess=argus", "reconstruction=vggt",  # issue 24: band + region pairs
+                                  "reconstruction.weights=checkpoints/vggt_bench_calib_mixed", "reconstruction.image_width=null"),
     "dda_none": ("policy=dda", "preprocess=none"),
     "dda_argus": ("policy=dda", "preprocess=argus"),
 }

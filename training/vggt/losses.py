@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from argus.align import largest_baseline_pair
+from argus.models.vggt.calibration import known_cameras_in_baseline_units
 from argus.models.vggt.pose_encoding import extri_intri_to_pose_encoding
 
 __all__ = ["VGGTLoss", "camera_loss", "gradient_loss_multi_scale", "normalize_ground_truth", "regression_loss"]
@@ -62,7 +62,7 @@ def normalize_ground_truth(
     if scale_by == "points":
         scale = ((pts.norm(dim=-1) * m).sum((1, 2, 3)) / (m.sum((1, 2, 3)) + eps)).clamp(1e-6, 1e6)
     else:
-        scale = largest_baseline_pair(first_from_cam)[1].clamp(1e-6, 1e6)
+        scale = known_cameras_in_baseline_units(T_cam_world)[1].clamp(1e-6, 1e6)  # the unit it is given its cameras in
     extr = rel[..., :3, :].clone()
     extr[..., :3, 3] = extr[..., :3, 3] / scale[:, None, None]
     return extr, depth / scale[:, None, None, None], pts / scale[:, None, None, None, None], scale

@@ -33,10 +33,10 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from argus.align import largest_baseline_pair
 from argus.cli import run
 from argus.geometry import rotation_angle_deg
 from argus.io import atomic_write_text, json_hash
+from argus.models.vggt.calibration import known_cameras_in_baseline_units
 from argus.models.vggt.config import VGGTConfig
 from argus.models.vggt.loading import EXPORT_META
 from argus.models.vggt.model import VGGT
@@ -130,7 +130,7 @@ def evaluate(model: VGGT, dataset: MultiViewFrames, batch_size: int = 8, device:
         c1 = -(extr[:, 1, :3, :3].transpose(-1, -2) @ extr[:, 1, :3, 3:])[..., 0]
         c0 = -(extr[:, 0, :3, :3].transpose(-1, -2) @ extr[:, 0, :3, 3:])[..., 0]
         if model.config.calibration_adapter:  # depth in units of the known largest baseline: no scale to estimate
-            scale = largest_baseline_pair(torch.linalg.inv(b["T_cam_world"]))[1]
+            scale = known_cameras_in_baseline_units(b["T_cam_world"])[1]
         else:
             scale = base_gt / (c1 - c0).norm(dim=-1).clamp(min=1e-9)  # equation 1
         pred = out["depth"][..., 0] * scale[:, None, None, None]
@@ -160,10 +160,7 @@ def calibration_kwargs(model: VGGT, batch: Mapping[str, Tensor]) -> dict[str, Te
     gives them), and the batch's intrinsics (VGGT's pixel convention)."""
     if not model.config.calibration_adapter:
         return {}
-    T = batch["T_cam_world"]
-    extr = (T @ torch.linalg.inv(T[:, :1]))[..., :3, :].clone()  # camera <- first camera (the poses only, no points)
-    extr[..., :3, 3] = extr[..., :3, 3] / largest_baseline_pair(torch.linalg.inv(T))[1][:, None, None]
-    return {"extrinsics": extr, "intrinsics": batch["K"]}
+    return {"extrinsics": known_cameras_in_baseline_units(batch["T_cam_world"])[0], "intrinsics": batch["K"]}
 
 
 def export_model(model: VGGT, out_dir: str | Path, image_size: Sequence[int], extra: Mapping[str, Any] | None = None) -> Path:

@@ -21,10 +21,30 @@ from __future__ import annotations
 from torch import Tensor, nn
 
 from argus.checks import check_shape
-from argus.geometry import plucker_rays, scale_intrinsics
+from argus.geometry import invert_rigid, largest_baseline_pair, plucker_rays, scale_intrinsics
 from argus.models.vggt.pose_encoding import extri_intri_to_pose_encoding, extrinsics_to_T_model_cam, vggt_to_argus_intrinsics
 
-__all__ = ["CalibrationAdapter", "calibration_inputs", "check_calibration_for"]
+__all__ = ["CalibrationAdapter", "calibration_inputs", "check_calibration_for", "known_cameras_in_baseline_units"]
+
+
+def known_cameras_in_baseline_units(T_cam_world: Tensor) -> tuple[Tensor, Tensor]:
+    """The unit a calibration-conditioned VGGT is given its cameras in (and predicts depth in): the largest baseline.
+
+    The one place it is defined; the reconstruction backend, the VGGT trainer and its loss all read it here.
+
+    Args:
+        T_cam_world: ``[B, S, 4, 4]`` world-to-camera, metres, any world frame.
+
+    Returns:
+        ``extrinsics [B, S, 3, 4]`` ``T_cam_first`` (camera-from-first-camera, VGGT's convention) with translations
+        divided by ``b``, and ``b [B]`` the largest distance between two camera centres (metres; 0 when they coincide,
+        and then the translations are not finite: the caller refuses it).
+    """
+    rel = T_cam_world @ invert_rigid(T_cam_world[:, :1])  # camera <- first camera
+    b = largest_baseline_pair(invert_rigid(rel))[1]
+    extr = rel[..., :3, :].clone()
+    extr[..., :3, 3] = extr[..., :3, 3] / b[:, None, None]
+    return extr, b
 
 
 def calibration_inputs(intrinsics: Tensor, extrinsics: Tensor, image_hw: tuple[int, int], patch_size: int) -> tuple[Tensor, Tensor]:
