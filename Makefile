@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench vggt-bench vggt-bench-data vggt-bench-mixed-data vggt-bench-eq1 clean
+.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench vggt-bench vggt-bench-data vggt-bench-mixed-data vggt-bench-mixed vggt-bench-eq1 clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs);
 # FFmpeg's libraries let torchcodec load (LeRobot's video datasets decode fast; no traceback on import).
@@ -93,10 +93,17 @@ vggt-bench: vggt-bench-data
 	rm -rf checkpoints/vggt_bench_calib && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib/export checkpoints/vggt_bench_calib
 	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib out=results/vggt_bench/canonical_calib.json figure=docs/vggt_bench_calib.png
 
-## Region-sized camera pairs for the calibrated model's next run (vggt_experiment=bench_calib_mixed, not trained yet).
+## Region-sized camera pairs anywhere on the band (about 11 min), for the calibrated model trained on both kinds of pair.
 vggt-bench-mixed-data: vggt-bench-data
 	$(PY) -m argus_bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_local_repose4_cpu64 $(VGGT_DATA) repose_pairs=local
 	$(PY) -m argus_bench.generate task=stack episodes=200 root=data/vggt_stack_local_repose4_cpu64 $(VGGT_DATA) repose_pairs=local
+
+## The calibrated benchmark VGGT on band + region-sized pairs (73 min on 1 core): checkpoints/vggt_bench_calib_mixed,
+## results/vggt_bench/canonical_calib_mixed.json; the study row dp_argus_vggt_calib_mixed uses it.
+vggt-bench-mixed: vggt-bench-mixed-data
+	$(PY) -m training.vggt.train vggt_experiment=bench_calib_mixed resume=true
+	rm -rf checkpoints/vggt_bench_calib_mixed && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib_mixed/export checkpoints/vggt_bench_calib_mixed
+	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib_mixed out=results/vggt_bench/canonical_calib_mixed.json figure=docs/vggt_bench_calib_mixed.png
 
 ## The committed equation-1 model (checkpoints/vggt_bench/, which committed results name), as it was trained.
 vggt-bench-eq1: vggt-bench-data
