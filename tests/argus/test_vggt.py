@@ -507,13 +507,19 @@ def test_hydra_config_instantiates_the_backend():
         VGGTReconstruction(model=rec.model, image_width=50)
 
 
-def test_committed_benchmark_vggt_loads_and_reconstructs():
-    """checkpoints/vggt_bench (make vggt-bench) loads strictly on a fresh clone, at its stored input width."""
+COMMITTED_VGGT = sorted(p.name for p in (Path(__file__).resolve().parents[2] / "checkpoints").glob("vggt_bench*"))
+
+
+@pytest.mark.parametrize("name", COMMITTED_VGGT)
+def test_committed_benchmark_vggt_loads_and_reconstructs(name):
+    """Each committed benchmark VGGT (checkpoints/vggt_bench*, make vggt-bench*) loads strictly on a fresh clone, at
+    its stored input width, and reconstructs (a calibration-conditioned one from the known cameras it is given)."""
     from argus.reconstruction import VGGTReconstruction
 
-    d = Path(__file__).resolve().parents[2] / "checkpoints" / "vggt_bench"
+    assert {"vggt_bench", "vggt_bench_calib", "vggt_bench_calib_mixed"} <= set(COMMITTED_VGGT)
+    d = Path(__file__).resolve().parents[2] / "checkpoints" / name
     rec = VGGTReconstruction(str(d))
-    assert rec.image_width == 70
+    assert rec.image_width == 70 and rec.calibrated == (name != "vggt_bench")
     K = torch.tensor([[77.0, 0, 32], [0, 77.0, 32], [0, 0, 1]]).expand(1, 2, 3, 3)
     T = torch.eye(4).expand(1, 2, 4, 4).clone()
     T[0, 1, 0, 3] = 0.2
