@@ -83,6 +83,34 @@ def test_depth_terms_closed_form():
     assert float(conf_cut) < 0.2 < 5 < float(conf_all)
 
 
+def test_depth_loss_in_the_points_unit_weighs_samples_alike():
+    """depth_loss_unit="points" on a baseline-unit model is the points-unit loss of the same prediction brought to that
+    unit (x b / s_points per sample): one sample's cameras 4x closer, the same scene, costs what it costs far apart."""
+    Tcw = torch.linalg.inv(_two_cameras())[None].repeat(2, 1, 1, 1)
+    near = torch.linalg.inv(Tcw[1].clone())  # sample 1: the same cameras ...
+    near[1, :3, 3] = near[0, :3, 3] + 0.25 * (near[1, :3, 3] - near[0, :3, 3])  # ... with camera 1 four times closer
+    Tcw[1] = torch.linalg.inv(near)
+    K = torch.tensor([[8.0, 0, 4], [0, 8.0, 4], [0, 0, 1]]).expand(2, 2, 3, 3)
+    depth = 1.2 + 0.3 * torch.rand(2, 2, 12, 12, generator=torch.Generator().manual_seed(0))
+    valid = torch.ones(2, 2, 12, 12, dtype=torch.bool)
+    batch = {"images": torch.zeros(2, 2, 3, 12, 12), "T_cam_world": Tcw, "K": K, "depth": depth, "valid": valid}
+    b = normalize_ground_truth(Tcw, depth, K, valid, scale_by="baseline")[3]
+    s_pts = normalize_ground_truth(Tcw, depth, K, valid, scale_by="points")[3]
+    assert float(b[0] / b[1]) == pytest.approx(4.0, rel=1e-4)
+    noise = 1.0 + 0.05 * torch.randn(2, 2, 12, 12, 1, generator=torch.Generator().manual_seed(1))
+    pred = depth[..., None] / b[:, None, None, None, None] * noise  # a baseline-unit model 5% off, alike in both
+    conf = torch.ones(2, 2, 12, 12)
+    kw = {"camera_weight": 0.0, "valid_range": 0.0, "min_valid_pixels": 10}
+    got = VGGTLoss(scale_by="baseline", depth_loss_unit="points", **kw)({"depth": pred, "depth_conf": conf}, batch)[1]
+    pts_pred = pred * (b / s_pts)[:, None, None, None, None]
+    want = VGGTLoss(scale_by="points", **kw)({"depth": pts_pred, "depth_conf": conf}, batch)[1]
+    assert got["loss"] == pytest.approx(want["loss"], rel=1e-5)
+    given = VGGTLoss(scale_by="baseline", **kw)({"depth": pred, "depth_conf": conf}, batch)[1]
+    assert given["loss_reg_depth"] > 1.5 * got["loss_reg_depth"]  # in baseline units the close pair dominates
+    with pytest.raises(ValueError, match="depth_loss_unit must be 'given' or 'points'; got 'metres'"):
+        VGGTLoss(depth_loss_unit="metres")
+
+
 def test_resampled_views_keep_the_geometry():
     """A pixel's depth unprojected with the new intrinsics is the same 3D point as in the original view."""
     H, W = 32, 40

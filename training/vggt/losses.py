@@ -160,6 +160,13 @@ class VGGTLoss:
     gradient_scales: int = 4
     min_valid_pixels: int = 100
     scale_by: str = "points"               # "baseline" for a calibration-conditioned model (the unit it is given)
+    # "points": the dense terms of a scale_by="baseline" model in the points unit (prediction and target divided by the
+    # target's mean point distance in baseline units), so close pairs (depth ~4 baselines) weigh as far ones (~1)
+    depth_loss_unit: str = "given"
+
+    def __post_init__(self) -> None:
+        if self.depth_loss_unit not in ("given", "points"):
+            raise ValueError(f"depth_loss_unit must be 'given' or 'points'; got {self.depth_loss_unit!r}")
 
     def _dense(self, pred: Tensor, conf: Tensor, gt: Tensor, valid: Tensor, name: str) -> tuple[Tensor, dict[str, Tensor]]:
         c, r = regression_loss(pred, gt, valid, conf, self.alpha, 1.0, self.valid_range)
@@ -168,9 +175,16 @@ class VGGTLoss:
 
     def __call__(self, out: dict, batch: dict) -> tuple[Tensor, dict[str, float]]:
         H, W = batch["images"].shape[-2:]
-        extr, depth, pts, _ = normalize_ground_truth(batch["T_cam_world"], batch["depth"], batch["K"], batch["valid"],
-                                                     scale_by=self.scale_by)
+        extr, depth, pts, scale = normalize_ground_truth(batch["T_cam_world"], batch["depth"], batch["K"], batch["valid"],
+                                                         scale_by=self.scale_by)
         valid = batch["valid"]
+        pred_depth, pred_pts = out.get("depth"), out.get("world_points")
+        if self.depth_loss_unit == "points" and self.scale_by != "points":
+            # w [B]: the target's mean point distance in the given unit; the scale stays the given poses' to set
+            w = normalize_ground_truth(batch["T_cam_world"], batch["depth"], batch["K"], valid, scale_by="points")[3] / scale
+            depth, pts = depth / w[:, None, None, None], pts / w[:, None, None, None, None]
+            pred_depth = None if pred_depth is None else pred_depth / w[:, None, None, None, None]
+            pred_pts = None if pred_pts is None else pred_pts / w[:, None, None, None, None]
         logs: dict[str, Tensor] = {}
         total = 0.0
         if self.camera_weight and "pose_enc_list" in out:
@@ -179,11 +193,11 @@ class VGGTLoss:
             total = total + self.camera_weight * cam["loss_camera"]
             logs.update(cam)
         if self.depth_weight and "depth" in out:
-            d, parts = self._dense(out["depth"], out["depth_conf"], depth[..., None], valid, "depth")
+            d, parts = self._dense(pred_depth, out["depth_conf"], depth[..., None], valid, "depth")
             total = total + self.depth_weight * d
             logs.update(parts)
         if self.point_weight and "world_points" in out:
-            p, parts = self._dense(out["world_points"], out["world_points_conf"], pts, valid, "point")
+            p, parts = self._dense(pred_pts, out["world_points_conf"], pts, valid, "point")
             total = total + self.point_weight * p
             logs.update(parts)
         if not isinstance(total, Tensor):
