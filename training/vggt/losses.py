@@ -29,8 +29,18 @@ from argus.models.vggt.pose_encoding import extri_intri_to_pose_encoding
 __all__ = ["VGGTLoss", "camera_loss", "gradient_loss_multi_scale", "normalize_ground_truth", "regression_loss"]
 
 
+POINT_COUNT_EPS = 1e-3  # added to the valid-point count of the mean point distance (an empty sample stays finite)
+
+
+def _mean_point_distance(pts: Tensor, valid: Tensor, eps: float) -> Tensor:
+    """``[B]``: the mean distance from the origin of the valid points ``pts [B, S, H, W, 3]`` over all frames."""
+    m = valid.to(pts.dtype)
+    return (pts.norm(dim=-1) * m).sum((1, 2, 3)) / (m.sum((1, 2, 3)) + eps)
+
+
 def normalize_ground_truth(
-    T_cam_world: Tensor, depth: Tensor, K: Tensor, valid: Tensor, eps: float = 1e-3, scale_by: str = "points"
+    T_cam_world: Tensor, depth: Tensor, K: Tensor, valid: Tensor, eps: float = POINT_COUNT_EPS,
+    scale_by: str = "points"
 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """Ground truth in the frame and scale VGGT predicts in.
 
@@ -58,9 +68,8 @@ def normalize_ground_truth(
     first_from_cam = torch.linalg.inv(rel)
     pts = cam @ first_from_cam[..., :3, :3].transpose(-1, -2) + first_from_cam[..., None, :3, 3]
     pts = pts.reshape(B, S, H, W, 3)
-    m = valid.to(pts.dtype)
     if scale_by == "points":
-        scale = ((pts.norm(dim=-1) * m).sum((1, 2, 3)) / (m.sum((1, 2, 3)) + eps)).clamp(1e-6, 1e6)
+        scale = _mean_point_distance(pts, valid, eps).clamp(1e-6, 1e6)
     else:
         scale = known_cameras_in_baseline_units(T_cam_world)[1].clamp(1e-6, 1e6)  # the unit it is given its cameras in
     extr = rel[..., :3, :].clone()
@@ -180,8 +189,9 @@ class VGGTLoss:
         valid = batch["valid"]
         pred_depth, pred_pts = out.get("depth"), out.get("world_points")
         if self.depth_loss_unit == "points" and self.scale_by != "points":
-            # w [B]: the target's mean point distance in the given unit; the scale stays the given poses' to set
-            w = normalize_ground_truth(batch["T_cam_world"], batch["depth"], batch["K"], valid, scale_by="points")[3] / scale
+            # w [B]: the target's mean point distance (the points unit's scale, in metres) in the given unit; the
+            # scale stays the given poses' to set. From the points already normalised: no second unprojection.
+            w = (_mean_point_distance(pts, valid, POINT_COUNT_EPS) * scale).clamp(1e-6, 1e6) / scale
             depth, pts = depth / w[:, None, None, None], pts / w[:, None, None, None, None]
             pred_depth = None if pred_depth is None else pred_depth / w[:, None, None, None, None]
             pred_pts = None if pred_pts is None else pred_pts / w[:, None, None, None, None]
