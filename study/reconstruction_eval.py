@@ -3,6 +3,7 @@
     python -m study reconstruction weights=checkpoints/vggt_bench [tasks=pick_place,stack]
         [layouts=10] [frames=0,25,50] [seed=0] [align=known_poses,pair,depth_consistency] [image_size=64]
         [out=results/vggt_bench/canonical_repose.json] [figure=docs/vggt_bench_repose.png]   (figure= to skip it)
+        [reference=fixed]   (also compare each region's canonical view with the fixed pair's, per backend)
 
 For every region (a)-(e) and task, ``layouts`` evaluation episodes (the study's seeds,
 :func:`argus_bench.evaluate.eval_seeds`: layouts and camera pairs no demonstration used) are played by
@@ -18,6 +19,11 @@ Per input view (the reason behind those): depth AbsRel after equation 1's scale 
 at the same pixels, the scale error ``|median(d_sensor / d_rgb) - 1|``, the AbsRel left at each view's best
 (median) scale (the depth map's shape error alone), and the relative pose error
 between the two cameras (rotation, and translation direction) of the predicted cameras.
+
+Across camera pairs (``reference=fixed``): each state is observed once more from the fixed regime's training pair,
+and each backend's canonical view from the region's pair is compared with its own view from the training pair
+(``across_pairs``). This is what a policy trained on the fixed pair meets in a region: sensor depth draws about the
+same canonical view from any pair; an RGB-only backend whose error changes with the pair draws another one.
 """
 
 from __future__ import annotations
@@ -38,11 +44,12 @@ from argus.cli import parse_kv, run_tool, to_int, to_list
 from argus.geometry import rotation_angle_deg
 from study.paths import config_dir
 
-__all__ = ["canonical_metrics", "collect_observations", "evaluate_backend", "pool_canonical", "view_metrics"]
+__all__ = ["canonical_metrics", "collect_observation_pairs", "collect_observations", "evaluate_backend", "pool_canonical", "view_metrics"]
 
 DEFAULTS: dict[str, str] = {"weights": "checkpoints/vggt_bench", "tasks": "pick_place,stack", "layouts": "10",
                             "frames": "0,25,50", "seed": "0", "align": "known_poses,pair,depth_consistency", "image_size": "64",
-                            "out": "results/vggt_bench/canonical_repose.json", "figure": "docs/vggt_bench_repose.png"}
+                            "out": "results/vggt_bench/canonical_repose.json", "figure": "docs/vggt_bench_repose.png",
+                            "reference": ""}
 
 
 def canonical_metrics(ref_image: Tensor, ref_depth: Tensor, ref_alpha: Tensor, image: Tensor, depth: Tensor,
@@ -130,11 +137,26 @@ def view_metrics(rec, scale: Tensor, sensor_depth: Tensor, K_in: Tensor, T_world
 def collect_observations(task: str, region: str, layouts: int, frames: Sequence[int], seed: int = 0,
                          image_size: int = 64) -> list[dict[str, Any]]:
     """The expert's evaluation episodes in ``region`` observed at the steps ``frames`` (policy-batch format)."""
-    from argus_bench.tabletop.env import TabletopEnv
+    return _observe(task, region, layouts, frames, seed, image_size, None)[0]
+
+
+def collect_observation_pairs(task: str, region: str, layouts: int, frames: Sequence[int], seed: int = 0,
+                              image_size: int = 64, reference: str = "fixed") -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """As :func:`collect_observations`, and each observed state once more from the ``reference`` regime's cameras
+    (``fixed``: the pair the fixed regime trains on): the same scene, two camera pairs."""
+    return _observe(task, region, layouts, frames, seed, image_size, reference)
+
+
+def _observe(task: str, region: str, layouts: int, frames: Sequence[int], seed: int, image_size: int,
+             reference: str | None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     from argus_bench.evaluate import eval_seeds
+    from argus_bench.tabletop.cameras import resolve_cameras
+    from argus_bench.tabletop.env import TabletopEnv
 
     env = TabletopEnv(task, image_size=image_size)
+    ref_poses = None if reference is None else resolve_cameras(reference, np.random.default_rng(0), env.fovy)
     out: list[dict[str, Any]] = []
+    out_ref: list[dict[str, Any]] = []
     try:
         for k in range(int(layouts)):
             so, sc = eval_seeds(int(seed), region, k)
@@ -143,10 +165,15 @@ def collect_observations(task: str, region: str, layouts: int, frames: Sequence[
             for t in range(max(frames) + 1):
                 if t in frames:
                     out.append(obs)
+                    if ref_poses is not None:  # same state from the reference pair, then the episode's cameras back
+                        own = list(env.camera_poses)
+                        env.set_cameras(ref_poses)
+                        out_ref.append(env.observe())
+                        env.set_cameras(own)
                 obs, *_ = env.step(expert.act())
     finally:
         env.close()
-    return out
+    return out, out_ref
 
 
 def _layer(overrides: list[str]):
@@ -158,40 +185,67 @@ def _layer(overrides: list[str]):
     return instantiate(cfg.preprocess)
 
 
-@torch.no_grad()
-def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: Sequence[int], seed: int,
-                     aligns: Sequence[str], image_size: int = 64) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Metrics per (align mode, task, region) and pooled per align mode; also the first layout's views (figure)."""
-    from argus_bench.tabletop.cameras import REGIONS
+def _canonical_views(obs: list[dict[str, Any]], task: str, ref, L, aligns: Sequence[str]):
+    """One batch of observations through the sensor-depth layer ``ref`` and the RGB-only layer ``L`` (one
+    reconstruction, rendered per alignment mode). Returns (sensor render, reconstruction, {align: render},
+    (sensor depth, K, T_world_cam) of the views)."""
     from argus_bench.evaluate import to_policy_observation
+    from argus.align import align_to_world
     from argus.layer import validate_views
     from policies.common import gather_views, obs_to_batch
 
-    from argus.align import align_to_world
+    flat = obs_to_batch(to_policy_observation(obs, task), torch.device("cpu"))
+    batch = {k: v[:, None] for k, v in flat.items()}
+    out_ref, _, _ = ref.run_layer(batch)
+    views = gather_views(batch, ref.cameras, calibration=True, depth=True, where="reconstruction_eval")
+    img, K, T, dep = (x.flatten(0, 1) for x in (views["images"], views["K"], views["T_world_cam"], views["depth"]))
+    if dep.ndim == 5:
+        dep = dep[:, :, 0]
+    im, Kv, Tv, _ = validate_views(img, K, T, None)
+    rec = L.reconstruction(im, Kv, Tv, None)  # once: the alignment modes share it
+    outs = {a: L.render(align_to_world(rec, Tv, a, L.conf_percentile, L.conf_threshold, L.workspace)) for a in aligns}
+    return out_ref, rec, outs, (dep, K, T)
+
+
+def _cross(ref_out, out) -> dict[str, float]:
+    return canonical_metrics(ref_out.image, ref_out.depth, ref_out.mask, out.image, out.depth, out.mask)
+
+
+@torch.no_grad()
+def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: Sequence[int], seed: int,
+                     aligns: Sequence[str], image_size: int = 64,
+                     reference: str | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Metrics per (align mode, task, region) and pooled per align mode; also the first layout's views (figure).
+
+    ``reference`` (e.g. ``fixed``): each state is also observed from that regime's camera pair, and the canonical
+    view from the region's pair is compared with the one from the reference pair, per backend
+    (``across_pairs``: ``sensor`` and ``rgb``, the RGB one for the first align mode). Sensor depth draws nearly the
+    same canonical view from any pair; where the RGB one moves more, a policy trained on the reference pair's
+    views meets views it has not seen.
+    """
+    from argus_bench.tabletop.cameras import REGIONS
 
     ref = _layer(["reconstruction=depth"])
     L = _layer(["reconstruction=vggt", f"reconstruction.weights={weights}", "reconstruction.image_width=null"]).layer
     res: dict[str, Any] = {a: {} for a in aligns}
+    across: dict[str, Any] = {}
     pictures: dict[str, Any] = {}
     for task in tasks:
         for region in REGIONS:
-            obs = collect_observations(task, region, layouts, frames, seed, image_size)
-            flat = obs_to_batch(to_policy_observation(obs, task), torch.device("cpu"))
-            batch = {k: v[:, None] for k, v in flat.items()}
-            out_ref, _, _ = ref.run_layer(batch)
-            views = gather_views(batch, ref.cameras, calibration=True, depth=True, where="reconstruction_eval")
-            img, K, T, dep = (x.flatten(0, 1) for x in (views["images"], views["K"], views["T_world_cam"], views["depth"]))
-            if dep.ndim == 5:
-                dep = dep[:, :, 0]
-            im, Kv, Tv, _ = validate_views(img, K, T, None)
-            rec = L.reconstruction(im, Kv, Tv, None)  # once: the alignment modes share it
+            if reference is None:
+                obs, obs_ref = collect_observations(task, region, layouts, frames, seed, image_size), None
+            else:
+                obs, obs_ref = collect_observation_pairs(task, region, layouts, frames, seed, image_size, reference)
+            out_ref, rec, outs, (dep, K, T) = _canonical_views(obs, task, ref, L, aligns)
             for a in aligns:
-                out = L.render(align_to_world(rec, Tv, a, L.conf_percentile, L.conf_threshold, L.workspace))
-                cm = canonical_metrics(out_ref.image, out_ref.depth, out_ref.mask, out.image, out.depth, out.mask)
-                vm = view_metrics(rec, out.cloud.view_scale, dep, K, T)
-                res[a].setdefault(task, {})[region] = {**cm, "views": vm}
-                if a == aligns[0]:
-                    pictures[f"{task}/{region}"] = (out_ref.image[0], out.image[0])
+                vm = view_metrics(rec, outs[a].cloud.view_scale, dep, K, T)
+                res[a].setdefault(task, {})[region] = {**_cross(out_ref, outs[a]), "views": vm}
+            pictures[f"{task}/{region}"] = (out_ref.image[0], outs[aligns[0]].image[0])
+            if obs_ref is not None:
+                ref_sensor, _, ref_rgb, _ = _canonical_views(obs_ref, task, ref, L, aligns[:1])
+                across.setdefault(task, {})[region] = {
+                    "sensor": _cross(ref_sensor, out_ref), "rgb": _cross(ref_rgb[aligns[0]], outs[aligns[0]]),
+                    "rgb_reference_vs_sensor_reference": _cross(ref_sensor, ref_rgb[aligns[0]])}
     summary: dict[str, Any] = {}
     for a in aligns:
         cells = [c for t in res[a].values() for c in t.values()]
@@ -203,6 +257,11 @@ def evaluate_backend(weights: str, tasks: Sequence[str], layouts: int, frames: S
                       "rotation_error_deg_median": float(np.median(views["rotation_deg"])),
                       "translation_dir_error_deg_median": float(np.median(views["translation_dir_deg"])),
                       "per_task_region": res[a]}
+    if across:
+        cells = [c for t in across.values() for c in t.values()]
+        summary["across_pairs"] = {"reference": reference, "align": aligns[0],
+                                   **{k: pool_canonical([c[k] for c in cells]) for k in cells[0]},
+                                   "per_task_region": across}
     return summary, pictures
 
 
@@ -232,12 +291,14 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
     out = {"weights": a["weights"], "tasks": to_list("tasks", a["tasks"]), "layouts": to_int("layouts", a["layouts"], 1),
            "frames": sorted(set(to_list("frames", a["frames"], int))), "seed": to_int("seed", a["seed"], 0),
            "align": to_list("align", a["align"]), "image_size": to_int("image_size", a["image_size"], 1),
-           "out": a["out"], "figure": a["figure"]}
+           "out": a["out"], "figure": a["figure"], "reference": a["reference"] or None}
     for k in ("tasks", "frames", "align"):
         if not out[k]:
             raise ValueError(f"{k} must name at least one; got {a[k]!r}")
     if min(out["frames"]) < 0:
         raise ValueError(f"frames must be steps >= 0; got {a['frames']!r}")
+    if out["reference"] not in (None, "fixed"):
+        raise ValueError(f"reference must be fixed (the fixed regime's camera pair) or empty; got {a['reference']!r}")
     modes = get_args(AlignMode)
     if any(m not in modes for m in out["align"]):
         raise ValueError(f"align must be a comma-separated list of {', '.join(modes)}; got {a['align']!r}")
@@ -250,7 +311,8 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     def body(args: dict[str, Any]) -> None:
         weights, tasks, layouts, frames, seed = args["weights"], args["tasks"], args["layouts"], args["frames"], args["seed"]
-        summary, pictures = evaluate_backend(weights, tasks, layouts, frames, seed, args["align"], args["image_size"])
+        summary, pictures = evaluate_backend(weights, tasks, layouts, frames, seed, args["align"], args["image_size"],
+                                             args["reference"])
         meta = {"weights": weights, "tasks": tasks, "layouts": layouts, "frames": frames, "seed": seed,
                 "targets": {"canonical_depth_abs_rel": 0.05, "canonical_psnr_db": 20.0, "coverage_ratio": 0.8}}
         from argus.reconstruction.vggt import file_sha256
@@ -267,6 +329,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args["figure"]:
             _figure(pictures, Path(str(args["figure"])))
         for a, s in summary.items():
+            if a == "across_pairs":
+                for k in ("sensor", "rgb"):
+                    print(f"across pairs ({k}): region pair vs {s['reference']} pair, canonical depth AbsRel "
+                          f"{s[k]['canonical_depth_abs_rel']:.4f}, PSNR {s[k]['canonical_psnr_db']:.2f} dB, "
+                          f"coverage {s[k]['coverage_ratio']:.1%}")
+                continue
             print(f"align={a}: canonical depth AbsRel {s['canonical_depth_abs_rel']:.4f}, PSNR {s['canonical_psnr_db']:.2f} dB, "
                   f"coverage {s['coverage_ratio']:.1%} (worst region {s['coverage_ratio_min_region']:.1%}); per view: depth "
                   f"AbsRel {s['view_depth_abs_rel_median']:.4f} ({s['view_depth_abs_rel_median_scaled']:.4f} at each view's best scale), scale error {s['view_scale_error_median']:.4f}, rotation "

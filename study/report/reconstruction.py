@@ -14,7 +14,7 @@ import numpy as np
 from argus_bench.tabletop.cameras import REGIONS
 from study.paths import checkpoints_dir
 
-__all__ = ["ROTATION_BINS_DEG", "committed_checkpoints", "committed_sha256", "reconstruction_markdown",
+__all__ = ["ROTATION_BINS_DEG", "across_pairs_markdown", "committed_checkpoints", "committed_sha256", "reconstruction_markdown",
            "scale_by_rotation_markdown"]
 
 ROTATION_BINS_DEG = (0.0, 3.0, 6.0, 10.0, 20.0, 180.0)
@@ -62,7 +62,8 @@ def reconstruction_markdown(path: str | Path, committed: Mapping[str, str] | Non
              "| alignment | canonical depth AbsRel | PSNR (dB) | coverage | worst region | per-view depth AbsRel "
              "| at each view's best scale | scale error | rotation error (deg) | translation direction (deg) |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for a, r in d["results"].items():
+    results = {a: r for a, r in d["results"].items() if a != "across_pairs"}
+    for a, r in results.items():
         best = r.get("view_depth_abs_rel_median_scaled")
         lines.append(f"| {a} | {r['canonical_depth_abs_rel']:.3f} | {r['canonical_psnr_db']:.1f} | {100 * r['coverage_ratio']:.0f}% "
                      f"| {100 * r['coverage_ratio_min_region']:.0f}% | {r['view_depth_abs_rel_median']:.3f} "
@@ -70,17 +71,44 @@ def reconstruction_markdown(path: str | Path, committed: Mapping[str, str] | Non
                      f"| {r['view_scale_error_median']:.3f} | {r['rotation_error_deg_median']:.1f} "
                      f"| {r['translation_dir_error_deg_median']:.1f} |")
     # equation 1: its scale is only as good as the predicted relative pose (a calibration-conditioned model is given it)
-    if "pair" in d["results"] and not model.get("calibration_conditioned"):
+    if "pair" in results and not model.get("calibration_conditioned"):
         lines += ["", "Equation 1's scale error by the predicted relative rotation's error (pair alignment; per bin the "
                   "median over samples of the mean scale error of a sample's views, and the number of samples):", "",
-                  scale_by_rotation_markdown(d["results"]["pair"])]
-    first = next(iter(d["results"]))
+                  scale_by_rotation_markdown(results["pair"])]
+    if "across_pairs" in d["results"]:
+        lines += ["", across_pairs_markdown(d["results"]["across_pairs"])]
+    first = next(iter(results))
     lines += ["", f"Per task and region ({first}): canonical depth AbsRel / PSNR dB / coverage.", "",
               "| task | " + " | ".join(f"({r})" for r in REGIONS) + " |", "|---|" + "---:|" * len(REGIONS)]
-    for task, regs in d["results"][first]["per_task_region"].items():
+    for task, regs in results[first]["per_task_region"].items():
         lines.append(f"| {task} | " + " | ".join(
             f"{regs[r]['depth_abs_rel']:.3f} / {regs[r]['psnr_db']:.1f} / {100 * regs[r]['coverage_ratio']:.0f}%" for r in REGIONS) + " |")
     return "\n".join(lines) + "\n"
+
+
+def across_pairs_markdown(across: Mapping[str, Any]) -> str:
+    """How much each backend's canonical view moves when the same state is seen from a region's camera pair instead
+    of the reference (training) pair: depth AbsRel / PSNR dB between the two canonical views, pooled over the tasks
+    per region (:func:`study.reconstruction_eval.pool_canonical`) and over everything."""
+    from study.reconstruction_eval import pool_canonical
+
+    rows = {"sensor": "sensor depth", "rgb": f"RGB only ({across.get('align', '?')})",
+            "rgb_reference_vs_sensor_reference": f"RGB vs sensor depth, both from the {across['reference']} pair"}
+    per = across["per_task_region"]
+    lines = [f"Canonical view from each region's camera pair against the same state's view from the `{across['reference']}` "
+             "pair (what a head trained on that pair meets), per backend: depth AbsRel / PSNR (dB) between the two "
+             "views, pooled over the tasks.", "",
+             "| backend | all | " + " | ".join(f"({r})" for r in REGIONS) + " |", "|---|---:|" + "---:|" * len(REGIONS)]
+    for k, label in rows.items():
+        if k not in across:
+            continue
+        cells = []
+        for r in REGIONS:
+            p = pool_canonical([per[t][r][k] for t in per if r in per[t]])
+            cells.append(f"{p['canonical_depth_abs_rel']:.3f} / {p['canonical_psnr_db']:.1f}")
+        a = across[k]
+        lines.append(f"| {label} | {a['canonical_depth_abs_rel']:.3f} / {a['canonical_psnr_db']:.1f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def scale_by_rotation_markdown(result: Mapping[str, Any], bins: Sequence[float] = ROTATION_BINS_DEG) -> str:

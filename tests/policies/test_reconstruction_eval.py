@@ -119,3 +119,36 @@ def test_pooling_gives_an_uncovered_region_no_weight_but_counts_its_coverage():
     assert p["canonical_psnr_db"] == pytest.approx(-10 * np.log10((300 * 0.01 + 100 * 0.1) / 400))
     assert p["coverage_ratio"] == pytest.approx((300 + 100) / 1000) and p["coverage_ratio_min_region"] == 0.0
     assert np.isnan(pool_canonical([empty])["canonical_depth_abs_rel"])
+
+
+def test_observation_pairs_show_one_state_from_the_region_and_from_the_fixed_pair():
+    from argus.schema import T_key
+    from argus_bench.tabletop.cameras import FIXED_POSES
+    from study.reconstruction_eval import collect_observation_pairs
+
+    obs, ref = collect_observation_pairs("pick_place", "d", layouts=1, frames=[0, 3], image_size=32)
+    assert len(obs) == len(ref) == 2
+    alone = collect_observations("pick_place", "d", layouts=1, frames=[0, 3], image_size=32)
+    for o, r, a in zip(obs, ref, alone):
+        # the same scene (the re-pose refreshes the kinematics the step's observation read one substep earlier)
+        assert np.allclose(o["observation.state"], r["observation.state"], atol=5e-3)
+        assert (o["observation.images.cam0"] == a["observation.images.cam0"]).all()  # the region's views untouched
+        T = r[T_key("cam0")].reshape(4, 4)
+        assert np.allclose(T, FIXED_POSES[0].T_world_cam(), atol=1e-5)
+        assert not np.allclose(o[T_key("cam0")].reshape(4, 4), T, atol=1e-3)
+
+
+def test_across_pairs_table_pools_tasks_per_region_from_a_hand_made_result():
+    from study.report.reconstruction import across_pairs_markdown
+
+    def cell(absrel, psnr, n):
+        return {"depth_abs_rel": absrel, "psnr_db": psnr, "coverage_ratio": 1.0, "co_covered_pixels": n,
+                "reference_pixels": n}
+
+    per = {t: {r: {"sensor": cell(0.01, 30.0, 100), "rgb": cell(0.1 if t == "a" else 0.3, 20.0, 100)} for r in "abcde"}
+           for t in ("a", "b")}
+    across = {"reference": "fixed", "align": "known_poses", "sensor": {"canonical_depth_abs_rel": 0.01, "canonical_psnr_db": 30.0},
+              "rgb": {"canonical_depth_abs_rel": 0.2, "canonical_psnr_db": 20.0}, "per_task_region": per}
+    rows = across_pairs_markdown(across).splitlines()
+    assert rows[-2].startswith("| sensor depth | 0.010 / 30.0 | 0.010 / 30.0 |")
+    assert rows[-1].startswith("| RGB only (known_poses) | 0.200 / 20.0 | 0.200 / 20.0 |")  # (0.1 + 0.3) / 2 per region
