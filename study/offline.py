@@ -1,7 +1,7 @@
 """Offline action error of a trained head on dataset frames (training or held-out episodes).
 
     python -m study offline checkpoint=<run>/checkpoints/last.pt root=<dataset> [frames=256] [batch_size=64] [seed=0]
-        [starts=false] [device=cpu] [use_ema=true]
+        [starts=false] [device=cpu] [use_ema=true] [sampler=DDPM|DDIM inference_steps=N]   (3D Diffuser Actor)
 
 For ``frames`` frames drawn evenly from the dataset, the head predicts its action chunk from the
 frame's observation history (what ``select_action`` would execute: ``n_action_steps`` actions)
@@ -107,7 +107,7 @@ def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_
 
 
 ARGS = {"checkpoint": None, "root": None, "frames": "256", "batch_size": "64", "seed": "0", "device": "cpu", "use_ema": "true",
-        "starts": "false"}
+        "starts": "false", "sampler": "", "inference_steps": ""}
 
 
 def parse_args(argv: Sequence[str]) -> dict[str, Any]:
@@ -116,7 +116,8 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
     return {"checkpoint": a["checkpoint"], "root": a["root"], "frames": to_int("frames", a["frames"], 1),
             "batch_size": to_int("batch_size", a["batch_size"], 1), "seed": to_int("seed", a["seed"]),
             "device": to_device("device", a["device"]), "use_ema": to_bool("use_ema", a["use_ema"]),
-            "starts": to_bool("starts", a["starts"])}
+            "starts": to_bool("starts", a["starts"]), "sampler": a["sampler"] or None,
+            "inference_steps": to_int("inference_steps", a["inference_steps"], 1) if a["inference_steps"] else None}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -125,8 +126,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         from policies.evaluation import load_policy
 
         policy, ckpt = load_policy(a["checkpoint"], a["device"], a["use_ema"])
+        if a["sampler"] or a["inference_steps"]:
+            if not hasattr(policy, "set_sampler"):
+                raise ValueError(f"sampler= and inference_steps= take a 3D Diffuser Actor checkpoint; "
+                                 f"{a['checkpoint']!r} holds a {type(policy).__name__}")
+            policy.set_sampler(a["sampler"] or policy.config.inference_scheduler,
+                               a["inference_steps"] or policy.config.num_inference_steps)
         res = offline_error(policy, a["root"], a["frames"], a["batch_size"], a["seed"], a["starts"])
         res["checkpoint"], res["step"] = portable_path(a["checkpoint"]), int(ckpt["step"])  # never an absolute path
+        if hasattr(policy, "set_sampler"):
+            res["sampler"] = {"scheduler": policy.config.inference_scheduler, "steps": policy.config.num_inference_steps}
         print(json.dumps(res, indent=1))
 
     return run_tool(argv, parse_args, body, __doc__)

@@ -252,11 +252,7 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
         kw = dict(num_train_timesteps=c.num_train_timesteps, prediction_type="epsilon", clip_sample=False)
         self.pos_sched = DDPMScheduler(beta_schedule=c.position_beta_schedule, **kw)
         self.rot_sched = DDPMScheduler(beta_schedule=c.rotation_beta_schedule, **kw)
-        if c.inference_scheduler == "DDIM":
-            self.pos_infer = DDIMScheduler(beta_schedule=c.position_beta_schedule, **kw)
-            self.rot_infer = DDIMScheduler(beta_schedule=c.rotation_beta_schedule, **kw)
-        else:
-            self.pos_infer, self.rot_infer = DDPMScheduler(beta_schedule=c.position_beta_schedule, **kw), DDPMScheduler(beta_schedule=c.rotation_beta_schedule, **kw)
+        self.set_sampler(c.inference_scheduler, c.num_inference_steps)
         stats = stats or {}
         st, ac = stats.get(STATE, {}), stats.get(ACTION, {})
         self.state_norm = MinMaxNormalizer(st.get("min", [0.0] * state_dim), st.get("max", [1.0] * state_dim), STATE)
@@ -269,6 +265,20 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
         self.reset()
 
     # --------------------------------------------------------------------------- scene tokens
+    def set_sampler(self, scheduler: str, steps: int) -> None:
+        """Sample with ``scheduler`` (``DDPM``: the training schedule, or ``DDIM``) in ``steps`` denoising steps
+        (a trained head can be scored with another sampler; the config records the one in use)."""
+        c = self.config
+        if scheduler not in ("DDPM", "DDIM"):
+            raise ValueError(f"scheduler must be 'DDPM' or 'DDIM'; got {scheduler!r}")
+        if not 1 <= int(steps) <= c.num_train_timesteps:
+            raise ValueError(f"steps must be in [1, num_train_timesteps={c.num_train_timesteps}]; got {steps}")
+        kw = dict(num_train_timesteps=c.num_train_timesteps, prediction_type="epsilon", clip_sample=False)
+        cls = DDIMScheduler if scheduler == "DDIM" else DDPMScheduler
+        self.pos_infer = cls(beta_schedule=c.position_beta_schedule, **kw)
+        self.rot_infer = cls(beta_schedule=c.rotation_beta_schedule, **kw)
+        c.inference_scheduler, c.num_inference_steps = scheduler, int(steps)
+
     def encode_scene(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
         """Current-frame scene tokens ``[B, M, D]``, positions ``[B, M, 3]`` and mask ``[B, M]``."""
         cams = self.preprocess.cameras

@@ -247,6 +247,15 @@ def test_dda_select_action_shapes_and_bad_preprocess(synthetic_data_dir, tmp_pat
     chunks = [torch.manual_seed(1) and policy.predict_action_chunk(batch, noise=noise) for _ in range(2)]
     assert chunks[0].shape == (1, 8, 4)
     torch.testing.assert_close(chunks[0], chunks[1], rtol=0, atol=0)
+    # another sampler for a trained head (study offline sampler=DDPM inference_steps=N): recorded in the config
+    policy.set_sampler("DDPM", 5)
+    assert (policy.config.inference_scheduler, policy.config.num_inference_steps) == ("DDPM", 5)
+    assert type(policy.pos_infer).__name__ == "DDPMScheduler"
+    assert torch.isfinite(policy.predict_action_chunk(batch, noise=noise)).all() and len(policy.pos_infer.timesteps) == 5
+    with pytest.raises(ValueError, match=r"scheduler must be 'DDPM' or 'DDIM'; got 'euler'"):
+        policy.set_sampler("euler", 5)
+    with pytest.raises(ValueError, match=r"steps must be in \[1, num_train_timesteps=\d+\]; got 0"):
+        policy.set_sampler("DDIM", 0)
     policy.reset()
     acts = [policy.select_action(env_obs(item)) for _ in range(9)]
     assert all(a.shape == (1, 4) and torch.isfinite(a).all() for a in acts)

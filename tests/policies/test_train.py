@@ -228,6 +228,7 @@ def test_offline_action_error(bench_dataset_root, tmp_path):
     assert res0["hold_cm"]["mean"] == pytest.approx(np.mean(hold0), rel=1e-4)
     assert main([f"checkpoint={out['checkpoint']}", f"root={bench_dataset_root}", "starts=maybe"]) == 2
     assert main([f"checkpoint={tmp_path / 'nope.pt'}", f"root={bench_dataset_root}"]) == 2
+    assert main([f"checkpoint={out['checkpoint']}", f"root={bench_dataset_root}", "sampler=DDPM"]) == 2  # a DP head
     assert main([f"checkpoint={out['checkpoint']}"]) == 2  # root is required
     assert main([f"checkpoint={out['checkpoint']}", f"root={tmp_path}"]) == 2  # not a dataset
 
