@@ -36,6 +36,8 @@ class DDAConfig(ArgusPolicyConfig):
         num_train_timesteps: DDPM steps; position uses ``scaled_linear`` and rotation
             ``squaredcos_cap_v2`` betas, as in the paper.
         inference_scheduler, num_inference_steps: DDPM (paper) or DDIM at inference.
+        clip_sample: clip each denoising step's clean-sample estimate to the normalised range [-1, 1], as the
+            paper's code does (diffusers' default there); without it a trajectory can leave the workspace.
         loss_weight_position, loss_weight_rotation, loss_weight_gripper: L1 noise losses (paper:
             30 / 10) and BCE.
     """
@@ -60,6 +62,7 @@ class DDAConfig(ArgusPolicyConfig):
     rotation_beta_schedule: str = "squaredcos_cap_v2"
     inference_scheduler: str = "DDPM"
     num_inference_steps: int = 100
+    clip_sample: bool = True
     loss_weight_position: float = 30.0
     loss_weight_rotation: float = 10.0
     loss_weight_gripper: float = 1.0

@@ -273,7 +273,7 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
             raise ValueError(f"scheduler must be 'DDPM' or 'DDIM'; got {scheduler!r}")
         if not 1 <= int(steps) <= c.num_train_timesteps:
             raise ValueError(f"steps must be in [1, num_train_timesteps={c.num_train_timesteps}]; got {steps}")
-        kw = dict(num_train_timesteps=c.num_train_timesteps, prediction_type="epsilon", clip_sample=False)
+        kw = dict(num_train_timesteps=c.num_train_timesteps, prediction_type="epsilon", clip_sample=bool(c.clip_sample))
         cls = DDIMScheduler if scheduler == "DDIM" else DDPMScheduler
         self.pos_infer = cls(beta_schedule=c.position_beta_schedule, **kw)
         self.rot_infer = cls(beta_schedule=c.rotation_beta_schedule, **kw)

@@ -55,7 +55,10 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
     for ax in axes.flat[len(panels):]:
         ax.axis("off")
     groups = [*REGIONS, "mean"]
-    colour = {m: f"C{i}" for i, m in enumerate(sorted({c.method for c in cells}, key=order_key))}  # same in every panel
+    methods = sorted({c.method for c in cells}, key=order_key)
+    # same in every panel, and distinct: the default cycle has 10 colours and the study has more rows
+    palette = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20").colors
+    colour = {m: palette[i % len(palette)] for i, m in enumerate(methods)}
     for ax, (task, regime) in zip(axes.flat, panels):
         rows = summarise([c for c in cells if (c.task, c.regime) == (task, regime)])
         w = 0.8 / max(len(rows), 1)
