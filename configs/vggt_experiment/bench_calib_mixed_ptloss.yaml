@@ -4,8 +4,8 @@
 # 0.088 vs 0.089, scale error 0.123 vs 0.101; results/vggt_bench/canonical_calib_mixed_ptloss.json), so its
 # weights are not committed and no study row uses it. The model is still given its cameras in baseline units and
 # predicts depth in them, but each sample's depth terms are divided by its target's mean point distance, so
-# region-sized pairs (depth about 4 baselines) no longer outweigh band pairs (about 1). bench_calib_mixed's depth shape at each view's best scale is 0.089 against the
-# points-normalised equation-1 model's 0.054.
+# region-sized pairs (depth about 4 baselines) no longer outweigh band pairs (about 1). bench_calib_mixed's depth
+# shape at each view's best scale is 0.089 against the points-normalised equation-1 model's 0.054.
 #   make vggt-bench-mixed-data && python -m training.vggt.train vggt_experiment=bench_calib_mixed_ptloss
 defaults:
   - /vggt_experiment/bench_calib_mixed

@@ -264,7 +264,6 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
         self.register_buffer("workspace", ws, persistent=False)
         self.reset()
 
-    # --------------------------------------------------------------------------- scene tokens
     def set_sampler(self, scheduler: str, steps: int) -> None:
         """Sample with ``scheduler`` (``DDPM``: the training schedule, or ``DDIM``) in ``steps`` denoising steps
         (a trained head can be scored with another sampler; the config records the one in use)."""
@@ -279,6 +278,7 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
         self.rot_infer = cls(beta_schedule=c.rotation_beta_schedule, **kw)
         c.inference_scheduler, c.num_inference_steps = scheduler, int(steps)
 
+    # --------------------------------------------------------------------------- scene tokens
     def encode_scene(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
         """Current-frame scene tokens ``[B, M, D]``, positions ``[B, M, 3]`` and mask ``[B, M]``."""
         cams = self.preprocess.cameras
