@@ -10,6 +10,8 @@ checkpoint: null                # a training checkpoint (or expert=true)
 expert: false                   # evaluate the scripted (privileged) expert instead of a checkpoint
 policy_path: null               # or a LeRobot policy: lerobot-train's <run>/checkpoints/<step>/pretrained_model
 use_ema: true
+sampler: null                   # 3D Diffuser Actor only: DDPM|DDIM instead of the trained config's sampler
+inference_steps: null           # ... and its number of denoising steps
 device: auto
 method: null                    # row label in the table (default: the run's policy_preprocess)
 progress: true

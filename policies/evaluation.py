@@ -62,6 +62,20 @@ def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_
     return policy.to(device).eval(), ckpt
 
 
+def override_sampler(policy: nn.Module, scheduler: str | None, steps: int | None, checkpoint: str | Path) -> dict | None:
+    """Score a 3D Diffuser Actor checkpoint with another sampler (``scheduler`` DDPM|DDIM, ``steps``; ``None`` keeps
+    the trained config's). Returns the sampler in use (for the results file), ``None`` for heads without one."""
+    if not hasattr(policy, "set_sampler"):
+        if scheduler or steps:
+            raise ValueError(f"sampler and inference_steps take a 3D Diffuser Actor checkpoint; {str(checkpoint)!r} "
+                             f"holds a {type(policy).__name__}")
+        return None
+    if scheduler or steps:
+        policy.set_sampler(scheduler or policy.config.inference_scheduler, steps or policy.config.num_inference_steps)
+    return {"scheduler": policy.config.inference_scheduler, "steps": policy.config.num_inference_steps,
+            "clip_sample": bool(policy.config.clip_sample)}
+
+
 def canonical_view_fn(policy: nn.Module):
     """For ARGUS heads: observation batch -> canonical images ``[B, 3, h, w]`` (for the evaluation videos)."""
     pre = getattr(policy, "preprocess", None)
@@ -211,6 +225,10 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
         raise ValueError("checkpoint must be given (checkpoint=<run>/checkpoints/last.pt), or expert=true; got none")
     device = resolve_device(str(cfg["device"]))
     policy, ckpt = load_policy(cfg["checkpoint"], device, bool(cfg["use_ema"]))
+    steps = cfg.get("inference_steps")
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
+        raise ValueError(f"inference_steps must be a positive integer; got {steps!r}")
+    sampler = override_sampler(policy, cfg.get("sampler"), steps, cfg["checkpoint"])
     sig = ckpt["signature"]
     train_cfg = ckpt.get("config", {})
     cfg = {**cfg, "env": checkpoint_env(cfg["env"], train_cfg)}
@@ -231,6 +249,8 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
             "train_dataset": {k: (train_cfg.get("dataset") or {}).get(k) for k in ("task", "regime", "root")},
             "train_demos": (((train_cfg.get("dataset") or {}).get("generate")) or {}).get("episodes"),
             "eval_seed": int(cfg["env"]["seed"])}
+    if sampler is not None:
+        meta["sampler"] = sampler
     return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
                          bool(cfg.get("progress", True)), meta)
 

@@ -123,19 +123,14 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict[str, Any]) -> None:
         from argus_bench.evaluate import portable_path
-        from policies.evaluation import load_policy
+        from policies.evaluation import load_policy, override_sampler
 
         policy, ckpt = load_policy(a["checkpoint"], a["device"], a["use_ema"])
-        if a["sampler"] or a["inference_steps"]:
-            if not hasattr(policy, "set_sampler"):
-                raise ValueError(f"sampler= and inference_steps= take a 3D Diffuser Actor checkpoint; "
-                                 f"{a['checkpoint']!r} holds a {type(policy).__name__}")
-            policy.set_sampler(a["sampler"] or policy.config.inference_scheduler,
-                               a["inference_steps"] or policy.config.num_inference_steps)
+        sampler = override_sampler(policy, a["sampler"], a["inference_steps"], a["checkpoint"])
         res = offline_error(policy, a["root"], a["frames"], a["batch_size"], a["seed"], a["starts"])
         res["checkpoint"], res["step"] = portable_path(a["checkpoint"]), int(ckpt["step"])  # never an absolute path
-        if hasattr(policy, "set_sampler"):
-            res["sampler"] = {"scheduler": policy.config.inference_scheduler, "steps": policy.config.num_inference_steps}
+        if sampler is not None:
+            res["sampler"] = sampler
         print(json.dumps(res, indent=1))
 
     return run_tool(argv, parse_args, body, __doc__)

@@ -36,8 +36,8 @@ policy:
   num_layers: 3
   num_scene_points: 128
   depth_stride: 2
-  inference_scheduler: DDIM
-  num_inference_steps: 10
+  inference_scheduler: DDPM      # the paper's sampler, chosen on validation layouts (env.seed=1, fixed regime:
+  num_inference_steps: 100      # 10/10 + 10/10 in (a) against DDIM-10's 9 + 3); results/diagnosis/dda_fixed/README.md
 env:
   regions: [a]
   episodes_per_region: 10

@@ -247,8 +247,11 @@ def test_dda_select_action_shapes_and_bad_preprocess(synthetic_data_dir, tmp_pat
     chunks = [torch.manual_seed(1) and policy.predict_action_chunk(batch, noise=noise) for _ in range(2)]
     assert chunks[0].shape == (1, 8, 4)
     torch.testing.assert_close(chunks[0], chunks[1], rtol=0, atol=0)
-    # another sampler for a trained head (study offline sampler=DDPM inference_steps=N): recorded in the config
-    policy.set_sampler("DDPM", 5)
+    # another sampler for a trained head (eval.py / study offline sampler=DDPM inference_steps=N): recorded in the config
+    from policies.evaluation import override_sampler
+
+    assert override_sampler(policy, "DDPM", 5, "ck.pt") == {"scheduler": "DDPM", "steps": 5, "clip_sample": True}
+    assert override_sampler(policy, None, None, "ck.pt")["steps"] == 5  # nothing given: the one in use
     assert (policy.config.inference_scheduler, policy.config.num_inference_steps) == ("DDPM", 5)
     assert type(policy.pos_infer).__name__ == "DDPMScheduler"
     assert torch.isfinite(policy.predict_action_chunk(batch, noise=noise)).all() and len(policy.pos_infer.timesteps) == 5

@@ -134,6 +134,10 @@ def test_eval_refuses_a_checkpoint_of_another_layout(synthetic_data_dir, tmp_pat
         evaluate_checkpoint(cfg)
     with pytest.raises(ValueError, match=r"checkpoint must be an existing file"):
         evaluate_checkpoint({**cfg, "checkpoint": str(tmp_path / "nope.pt")})
+    with pytest.raises(ValueError, match=r"sampler and inference_steps take a 3D Diffuser Actor checkpoint; .* holds a"):
+        evaluate_checkpoint({**cfg, "sampler": "DDPM"})  # a DP head has no such option
+    with pytest.raises(ValueError, match=r"inference_steps must be a positive integer; got 0"):
+        evaluate_checkpoint({**cfg, "inference_steps": 0})
 
 
 def test_wandb_logger_disabled_mode(synthetic_data_dir, tmp_path):
