@@ -24,8 +24,8 @@ the file the tables are made from; commit it.
 - The datasets of the grid are generated first, one at a time, so parallel cells (``jobs=2`` on
   two cores: one torch thread each) never race to write the same dataset.
 - ``experiment=cpu`` keeps a weights-only checkpoint every 500 steps (``keep_freq``); ``curves``
-  evaluates each in the five regions into ``<...>/<method>/curve/seed<S>_step<N>.json`` (success vs
-  dataset passes, the paper's efficiency plot).
+  evaluates each in the five regions (fixed regime: and its training cameras) into
+  ``<...>/<method>/curve/seed<S>_step<N>.json`` (success vs dataset passes, the paper's efficiency plot).
 - ``demos=25,50,100``: the same cells on datasets of N demonstrations (generated once each), filed
   under ``<task>/<regime>-<N>demos/``; the report plots success vs demonstrations.
 - The DP rows of the grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
@@ -213,7 +213,8 @@ def curve_file(results_dir: str | Path, cell: StudyCell, step: int) -> Path:
 def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study", results_dir: str | Path = "results",
                episodes_per_region: int = 10, jobs: int = 1, dry_run: bool = False) -> dict:
     """Evaluate every kept checkpoint (``checkpoints/step_<N>.pt``, ``keep_freq``) of the cells' runs in the five
-    regions (reported seeds): the learning curves (success vs dataset passes). Existing points are skipped."""
+    regions (reported seeds; fixed regime: and its training cameras): the learning curves (success vs dataset
+    passes). Existing points are skipped."""
     todo = []
     for c in cells:
         for ck in sorted((c.run_dir(runs_dir) / "checkpoints").glob("step_*.pt")):
@@ -224,7 +225,9 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
     def one(item: tuple[StudyCell, int, Path]) -> bool:
         c, step, ck = item
         dest = curve_file(results_dir, c, step)
-        cmd = [sys.executable, str(eval_script()), f"checkpoint={ck}", f"env.regions=[{','.join(CURVE_REGIONS)}]",
+        # fixed regime: also its own cameras, where plain DP does learn (passes to 80% there: the paper's 4-6x)
+        regions = ("fixed", *CURVE_REGIONS) if c.regime.split("-")[0] == "fixed" else CURVE_REGIONS
+        cmd = [sys.executable, str(eval_script()), f"checkpoint={ck}", f"env.regions=[{','.join(regions)}]",
                f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"method={c.method}", f"results_file={dest}",
                "env.videos_per_region=0", "progress=false", f"hydra.run.dir={c.run_dir(runs_dir) / 'eval_curve' / ck.stem}"]
         if dry_run:

@@ -11,7 +11,7 @@ Row labels and order come from the study rows (``configs/row/``, :mod:`study.row
 """
 
 from study.report.cells import (Cell, MethodRow, cell_path, demos_points, is_demos_regime, load_cells, load_curves,
-                                passes_to, speedup, summarise)
+                                passes_to, speedup, success_at, summarise)
 from study.report.charts import curves_figure, demos_figure, study_figure
 from study.report.cli import main, study_report
 from study.report.readme import README_END, README_START, rewrite_block
@@ -24,5 +24,5 @@ __all__ = ["README_END", "README_START", "ROTATION_BINS_DEG", "Cell", "MethodRow
            "committed_checkpoints", "committed_sha256", "curves_figure", "curves_markdown", "demos_figure", "demos_markdown",
            "demos_points",
            "headline_markdown", "is_demos_regime", "load_cells", "load_curves", "main", "offset_table", "passes_to",
-           "reconstruction_markdown", "report", "rewrite_block", "scale_by_rotation_markdown", "speedup", "study_figure",
+           "reconstruction_markdown", "report", "rewrite_block", "scale_by_rotation_markdown", "speedup", "study_figure", "success_at",
            "study_markdown", "study_report", "summarise"]

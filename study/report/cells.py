@@ -32,7 +32,7 @@ from study.paths import config_dir
 from study.rows import order_key
 
 __all__ = ["BENCHMARK_LABELS", "Cell", "bootstrap_interval", "Curves", "MethodRow", "cell_path", "demos_points", "is_demos_regime", "load_cells", "load_curves",
-           "passes_to", "speedup", "summarise"]
+           "passes_to", "speedup", "success_at", "summarise"]
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 _CURVE_FILE = re.compile(r"^seed(\d+)_step(\d+)\.json$")
@@ -172,8 +172,13 @@ def summarise(cells: Sequence[Cell]) -> list[MethodRow]:
     return rows
 
 
-def load_curves(results_dir: str | Path) -> dict[tuple[str, str, str], list[tuple[float, float, int]]]:
-    """Learning curves from ``<task>/<regime>/<method>/curve/seed<S>_step<N>.json`` (:data:`Curves`), seeds averaged."""
+def load_curves(results_dir: str | Path, cameras: str = "regions") -> dict[tuple[str, str, str], list[tuple[float, float, int]]]:
+    """Learning curves from ``<task>/<regime>/<method>/curve/seed<S>_step<N>.json`` (:data:`Curves`), seeds averaged.
+
+    ``cameras``: ``"regions"``, the mean over (a)-(e); ``"training"``, the success at the fixed regime's own cameras
+    (points evaluated there only: the paper's passes-to-80% where the baseline does learn)."""
+    if cameras not in ("regions", "training"):
+        raise ValueError(f"cameras must be 'regions' or 'training'; got {cameras!r}")
     pts: dict[tuple[str, str, str], dict[int, list[tuple[float, float]]]] = {}
     for _, p in _benchmark_globs(Path(results_dir), "*/*/curve/seed*_step*.json"):
         m = _CURVE_FILE.match(p.name)
@@ -182,9 +187,10 @@ def load_curves(results_dir: str | Path) -> dict[tuple[str, str, str], list[tupl
         r = EvalResult.load(p)
         method, regime, task = p.parent.parent.name, p.parent.parent.parent.name, p.parent.parent.parent.parent.name
         passes = (r.timing or {}).get("passes")
-        if passes is None:
+        if passes is None or (cameras == "training" and "fixed" not in r.successes):
             continue
-        pts.setdefault((task, regime, method), {}).setdefault(int(m.group(2)), []).append((float(passes), r.mean()))
+        y = r.rates()["fixed"] if cameras == "training" else r.mean()
+        pts.setdefault((task, regime, method), {}).setdefault(int(m.group(2)), []).append((float(passes), y))
     return {k: [(float(np.mean([a for a, _ in v])), float(np.mean([b for _, b in v])), s) for s, v in sorted(d.items())]
             for k, d in sorted(pts.items())}
 
@@ -196,6 +202,17 @@ def passes_to(curve: Sequence[tuple[float, float, int]], threshold: float) -> fl
         if y >= threshold:
             x0, y0 = prev
             return x0 + (threshold - y0) / (y - y0) * (x - x0) if y > y0 else x
+        prev = (x, y)
+    return None
+
+
+def success_at(curve: Sequence[tuple[float, float, int]], passes: float) -> float | None:
+    """A curve's success at ``passes`` (linear between checkpoints, 0 % at 0 passes); None past its last point."""
+    prev = (0.0, 0.0)
+    for x, y, _ in curve:
+        if passes <= x:
+            x0, y0 = prev
+            return y0 + (passes - x0) / (x - x0) * (y - y0) if x > x0 else y
         prev = (x, y)
     return None
 

@@ -49,16 +49,10 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
     panels = sorted(keyed, key=lambda p: (order.get(keyed[p], len(order)), keyed[p], p[0], regime_order.get(p[1], 2), p[1]))
     if not panels:
         raise ValueError("cells must hold at least one study result outside the demonstration-count cells; got none")
-    ncols = min(PANELS_PER_ROW, len(panels))
-    nrows = -(-len(panels) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.5 * nrows + 0.5), squeeze=False)
-    for ax in axes.flat[len(panels):]:
-        ax.axis("off")
+    fig, axes, nrows = _grid(plt, len(panels), 3.5)
     groups = [*REGIONS, "mean"]
     methods = sorted({c.method for c in cells}, key=order_key)
-    # same in every panel, and distinct: the default cycle has 10 colours and the study has more rows
-    palette = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20").colors
-    colour = {m: palette[i % len(palette)] for i, m in enumerate(methods)}
+    colour = _colours(plt, methods)
     for ax, (task, regime) in zip(axes.flat, panels):
         rows = summarise([c for c in cells if (c.task, c.regime) == (task, regime)])
         w = 0.8 / max(len(rows), 1)
@@ -75,35 +69,65 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
         bench = "Meta-World " if keyed[(task, regime)] == "metaworld" else ""
         ax.set_title(f"{bench}{task}, {regime} regime", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
+    return _legend_below(fig, axes, nrows, out)
+
+
+def _colours(plt, methods: Sequence[str]) -> dict[str, tuple]:
+    # one colour per method in every panel and figure, and distinct: the default cycle has 10, the study more rows
+    methods = sorted(set(methods), key=order_key)
+    palette = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20").colors
+    return {m: palette[i % len(palette)] for i, m in enumerate(methods)}
+
+
+def _grid(plt, n: int, height: float):
+    """``n`` panels, at most :data:`PANELS_PER_ROW` a row (unused axes off): ``fig, axes, nrows``."""
+    ncols = min(PANELS_PER_ROW, n)
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, height * nrows + 0.5), squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    return fig, axes, nrows
+
+
+def _legend_below(fig, axes, nrows: int, out: str | Path) -> Path:
+    """One legend for the figure, under the panels (never over an axis), then save."""
     handles = {}
     for ax in axes.flat:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(lab, h)
-    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.5 / (3.5 * nrows + 0.5) + 0.02, 1, 1))
+    width, inch = fig.get_size_inches()
+    per = 0.6 + 0.065 * max((len(k) for k in handles), default=1)  # inches a legend entry takes at 8 pt
+    ncol = max(1, min(4, len(handles), int(width // per)))  # no label runs off the page
+    rows = -(-len(handles) // ncol)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, min(0.45, (0.2 + 0.18 * rows) / inch), 1, 1))
     return _save(fig, out, tight=False)
 
 
-def curves_figure(curves: Curves, out: str | Path) -> Path:
-    """Success (mean over the regions) vs dataset passes, one line per method, one panel per (task, regime)."""
+def curves_figure(curves: Curves, out: str | Path, training: Curves | None = None) -> Path:
+    """Success (mean over the regions) vs dataset passes, one line per method, one panel per (task, regime);
+    ``training``: the success at the fixed regime's own cameras, dashed in the method's colour."""
     plt = _pyplot()
     panels = sorted({(t, r) for t, r, _ in curves})
     if not panels:
         raise ValueError("curves must hold at least one learning curve; got none")
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.4), squeeze=False)
-    for ax, (task, regime) in zip(axes[0], panels):
+    fig, axes, nrows = _grid(plt, len(panels), 3.2)
+    colour = _colours(plt, [m for _, _, m in curves])
+    for ax, (task, regime) in zip(axes.flat, panels):
         for (t, r, m), pts in sorted(curves.items(), key=lambda kv: order_key(kv[0][2])):
             if (t, r) == (task, regime):
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label(m))
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", color=colour[m], label=label(m))
+                if training and (tr := training.get((t, r, m))):
+                    ax.plot([p[0] for p in tr], [p[1] for p in tr], marker="x", ls="--", color=colour[m],
+                            label=f"{label(m)}, training cameras")
         for th in (80, 90):
             ax.axhline(th, color="grey", lw=0.6, ls="--")
         ax.set_xlabel("dataset passes")
-        ax.set_ylabel("success, mean of (a)-(e) (%)")
+        ax.set_ylabel("success (%)")  # solid: mean of (a)-(e); dashed: the training cameras (the legend says)
         ax.set_ylim(0, 105)
-        ax.set_title(f"{task}, {regime} regime")
+        ax.set_title(f"{task}, {regime} regime", fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
-    return _save(fig, out)
+    return _legend_below(fig, axes, nrows, out)
 
 
 def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float, float]]], out: str | Path) -> Path:
@@ -112,12 +136,13 @@ def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float
     panels = sorted({(t, r) for t, r, _ in points})
     if not panels:
         raise ValueError("points must hold at least one success-vs-demonstrations curve; got none")
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.4), squeeze=False)
-    for ax, (task, regime) in zip(axes[0], panels):
+    fig, axes, nrows = _grid(plt, len(panels), 3.2)
+    colour = _colours(plt, [m for _, _, m in points])
+    for ax, (task, regime) in zip(axes.flat, panels):
         for (t, r, m), pts in sorted(points.items(), key=lambda kv: order_key(kv[0][2])):
             if (t, r) == (task, regime):
                 ax.errorbar([p[0] for p in pts], [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o", capsize=2,
-                            label=label(m))
+                            color=colour[m], label=label(m))
         ax.set_xscale("log")
         ns = sorted({p[0] for (t, r, _), pts in points.items() if (t, r) == (task, regime) for p in pts})
         ax.set_xticks(ns, [str(n) for n in ns])  # the counts themselves, not powers of ten
@@ -125,7 +150,6 @@ def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float
         ax.set_xlabel("demonstrations")
         ax.set_ylabel("success, mean of (a)-(e) (%)")
         ax.set_ylim(0, 105)
-        ax.set_title(f"{task}, {regime} regime")
+        ax.set_title(f"{task}, {regime} regime", fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    return _save(fig, out)
+    return _legend_below(fig, axes, nrows, out)

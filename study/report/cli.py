@@ -39,10 +39,10 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
     out = Path(out)
     png = study_figure(cells, out.with_suffix(".png"))
     md = study_markdown(cells, chart=png.name)
-    curves = load_curves(results_dir)
+    curves, training = load_curves(results_dir), load_curves(results_dir, cameras="training")
     if curves:
-        cpng = curves_figure(curves, out.with_name(out.stem + "_curves.png"))
-        md += "\n" + curves_markdown(curves, cpng.name)
+        cpng = curves_figure(curves, out.with_name(out.stem + "_curves.png"), training)
+        md += "\n" + curves_markdown(curves, cpng.name, training)
     demos = demos_points(cells)
     if demos:
         dpng = demos_figure(demos, out.with_name(out.stem + "_demos.png"))

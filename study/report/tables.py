@@ -11,7 +11,7 @@ import numpy as np
 
 from argus_bench.evaluate import EvalResult, markdown_table
 from argus_bench.tabletop.cameras import REGIONS
-from study.report.cells import BENCHMARK_LABELS, Cell, Curves, MethodRow, is_demos_regime, passes_to, speedup, summarise
+from study.report.cells import BENCHMARK_LABELS, Cell, Curves, MethodRow, is_demos_regime, passes_to, speedup, success_at, summarise
 from study.rows import label, order_key
 
 __all__ = ["camera_offset_deg", "curves_markdown", "demos_markdown", "headline_markdown", "offset_table", "report",
@@ -105,8 +105,10 @@ def novel_ratio(rows: Sequence[MethodRow], method: str = "dp_argus", baseline: s
             + ("; the baseline at or below 10%" if b <= 10 else "") + ").")
 
 
-def curves_markdown(curves: Curves, chart: str | None) -> str:
-    """The learning-curve section: points, passes to 80 / 90 %, and ARGUS's speed-up over each method."""
+def curves_markdown(curves: Curves, chart: str | None, training: Curves | None = None) -> str:
+    """The learning-curve section: points, passes to 80 / 90 %, and ARGUS's speed-up over each method; with
+    ``training`` (:func:`~study.report.cells.load_curves` ``cameras="training"``), the same at the fixed regime's own
+    cameras, where the baseline does learn, and each method's (a)-(e) success at the passes ARGUS needed there."""
     lines = ["## Learning curves", "",
              "Success (mean over the five regions, reported seeds) at the checkpoints kept during training "
              "(`python -m study run curves`); dataset passes = samples seen / frames in the dataset.", ""]
@@ -124,6 +126,22 @@ def curves_markdown(curves: Curves, chart: str | None) -> str:
         pp = ", ".join(f"{x:.1f}: {y:.0f}" for x, y, _ in pts)
         lines.append(f"| {t}, {r} | {label(m)} | {pp} | {fmt(passes_to(pts, 80))} | {fmt(passes_to(pts, 90))} "
                      f"| {fast((t, r, m))} |")
+    if training:
+        lines += ["", "### At the training cameras (fixed regime)", "",
+                  "The same checkpoints at the fixed regime's own camera pair (dashed in the chart): plain DP learns "
+                  "there, so the passes each method needs to reach 80% compare learning speed (the paper's 4-6x); the "
+                  "last column is each method's mean over (a)-(e) at the passes DP + ARGUS needed to reach 80% there.", "",
+                  "| task, regime | method | points (passes: success % at the training cameras) | passes to 80% "
+                  "| ARGUS faster, to 80% | (a)-(e) at ARGUS's 80% point |", "|---|---|---|---:|---:|---:|"]
+        for (t, r, m), pts in sorted(training.items(), key=lambda kv: (kv[0][0], kv[0][1], order_key(kv[0][2]))):
+            s80 = speedup(training, (t, r, m), 80)
+            ref = training.get((t, r, "dp_argus"))
+            at = passes_to(ref, 80) if ref else None
+            reg = success_at(curves[(t, r, m)], at) if at is not None and (t, r, m) in curves else None
+            lines.append(f"| {t}, {r} | {label(m)} | {', '.join(f'{x:.1f}: {y:.0f}' for x, y, _ in pts)} "
+                         f"| {fmt(passes_to(pts, 80))} "
+                         f"| {'–' if s80 is None else f'{s80[0]:.1f}x' if s80[1] else f'> {s80[0]:.1f}x (not reached)'} "
+                         f"| {'–' if reg is None else f'{reg:.0f}% at {at:.1f}'} |")
     return "\n".join(lines) + "\n"
 
 

@@ -562,7 +562,7 @@ def test_report_tables_come_from_results_files(tmp_path):
 
 def test_study_report_averages_seeds_and_regions(tmp_path):
     from argus_bench.evaluate import EvalResult
-    from study.report import cell_path, load_cells, load_curves, main, passes_to, speedup, study_markdown
+    from study.report import cell_path, load_cells, load_curves, main, passes_to, speedup, study_markdown, success_at
 
     full = {"fixed": 10, "a": 8, "b": 6, "c": 4, "d": 2, "e": 0}
     for seed, shift in ((0, 0), (1, 2)):  # seed 1 succeeds in 2 more layouts per region (capped at 10)
@@ -616,6 +616,27 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert "![success vs dataset passes](results_curves.png)" in md and "| 3.6 | 4.0 | – |" in md
     assert "| 5.5 | 6.0 | 1.5x |" in md and "| not reached | not reached | > 1.7x (not reached) |" in md
     assert (tmp_path / "docs" / "results_curves.png").stat().st_size > 1000
+    # the fixed regime's own cameras: no point holds them yet, then ARGUS at 6/10 -> 9/10, DP at 2/10 -> 5/10 -> 9/10
+    assert load_curves(tmp_path, cameras="training") == {}
+    for m, pts in (("dp_argus", ((500, 2.0, 6), (1000, 4.0, 9))), ("dp_none", ((500, 2.0, 2), (1000, 4.0, 5), (1500, 6.0, 9)))):
+        for step, passes, fx in pts:
+            f = tmp_path / "pick_place" / "fixed" / m / "curve" / f"seed0_step{step:07d}.json"
+            r = EvalResult.load(f)
+            f.write_text(EvalResult("pick_place", m, 10, {"fixed": fx, **r.successes}, timing=r.timing).to_json())
+    train_c = load_curves(tmp_path, cameras="training")
+    assert train_c[("pick_place", "fixed", "dp_argus")] == [(2.0, 60.0, 500), (4.0, 90.0, 1000)]
+    assert load_curves(tmp_path)[("pick_place", "fixed", "dp_argus")][0] == (2.0, 40.0, 500)  # the regions: unchanged
+    # ARGUS reaches 80% there at 2 + 20/30 * 2 = 3.33 passes, DP at 4 + 30/40 * 2 = 5.5: 1.65x; DP's (a)-(e) at 3.33
+    # passes: between (2.0, 0) and (4.0, 50) -> 33%
+    assert speedup(train_c, ("pick_place", "fixed", "dp_none"), 80) == (pytest.approx(5.5 / (2 + 40 / 30)), True)
+    assert success_at(load_curves(tmp_path)[("pick_place", "fixed", "dp_none")], 2 + 40 / 30) == pytest.approx(100 / 3)
+    assert success_at([(1.0, 10.0, 1)], 2.0) is None and success_at([(2.0, 50.0, 1)], 1.0) == pytest.approx(25.0)
+    with pytest.raises(ValueError, match="cameras must be 'regions' or 'training'; got 'a'"):
+        load_curves(tmp_path, cameras="a")
+    assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'docs' / 'results.md'}", "readme="]) == 0
+    md = (tmp_path / "docs" / "results.md").read_text()
+    assert "### At the training cameras (fixed regime)" in md
+    assert "| pick_place, fixed | DP (raw cameras) | 2.0: 20, 4.0: 50, 6.0: 90 | 5.5 | 1.7x | 33% at 3.3 |" in md
     assert main(["study", f"results_dir={tmp_path / 'nothing'}"]) == 2
     with pytest.raises(ValueError, match="method must be a plain name"):
         cell_path(tmp_path, "pick_place", "fixed", "../x", 0)

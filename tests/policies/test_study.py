@@ -104,6 +104,7 @@ def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
     point = json.loads(curve_file(results, cells[0], 2).read_text())
     frames = json.loads((bench_dataset_root / "meta" / "info.json").read_text())["total_frames"]
     assert point["timing"]["step"] == 2 and abs(point["timing"]["passes"] - 2 * 16 / frames) < 1e-9
+    assert set(point["successes"]) == {"fixed", "a", "b", "c", "d", "e"}  # a fixed-regime cell: its own cameras too
     assert not run_curves(cells, runs, results, episodes_per_region=1)["done"]  # evaluated once
 
 
