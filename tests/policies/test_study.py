@@ -22,6 +22,7 @@ OLD_ROWS = {
     "dp_kyc": ("policy=dp", "preprocess=kyc"),
     "dp_kyc_absolute": ("policy=dp", "preprocess=kyc", "policy.action_mode=absolute"),
     "dp_kyc_zero_stem": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra"),  # new in issue 23: no old runs
+    "dp_kyc_zero_stem_absolute": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra", "policy.action_mode=absolute"),
     "dp_argus_erase": ("policy=dp", "preprocess=argus", "policy.augment_erase=0.5"),  # new in issue 23
     "dp_kyc_faithful": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized"),  # issue 23
     "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
