@@ -36,6 +36,8 @@ OLD_ROWS = {
                                   "reconstruction.weights=checkpoints/vggt_bench_calib_mixed", "reconstruction.image_width=null"),
     "dda_none": ("policy=dda", "preprocess=none"),
     "dda_argus": ("policy=dda", "preprocess=argus"),
+    "dda_argus_vggt_calib_mixed": ("policy=dda", "preprocess=argus", "reconstruction=vggt",  # issue 24: 3DDA from RGB
+                                   "reconstruction.weights=checkpoints/vggt_bench_calib_mixed", "reconstruction.image_width=null"),
 }
 
 
