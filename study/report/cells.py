@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from argus_bench import BENCHMARK_TASKS
-from argus_bench.evaluate import EvalResult
+from argus_bench.evaluate import REGIONS, EvalResult
 from argus_bench.tabletop.cameras import REGIONS
 from policies.evaluation import cell_path
 from study.paths import config_dir
@@ -187,7 +187,8 @@ def load_curves(results_dir: str | Path, cameras: str = "regions") -> dict[tuple
         r = EvalResult.load(p)
         method, regime, task = p.parent.parent.name, p.parent.parent.parent.name, p.parent.parent.parent.parent.name
         passes = (r.timing or {}).get("passes")
-        if passes is None or (cameras == "training" and "fixed" not in r.successes):
+        has = ("fixed" in r.successes) if cameras == "training" else any(g in r.successes for g in REGIONS)
+        if passes is None or not has:  # a point scored at the training cameras only is no (a)-(e) point
             continue
         y = r.rates()["fixed"] if cameras == "training" else r.mean()
         pts.setdefault((task, regime, method), {}).setdefault(int(m.group(2)), []).append((float(passes), y))

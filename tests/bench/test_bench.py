@@ -626,6 +626,11 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     train_c = load_curves(tmp_path, cameras="training")
     assert train_c[("pick_place", "fixed", "dp_argus")] == [(2.0, 60.0, 500), (4.0, 90.0, 1000)]
     assert load_curves(tmp_path)[("pick_place", "fixed", "dp_argus")][0] == (2.0, 40.0, 500)  # the regions: unchanged
+    f = tmp_path / "pick_place" / "fixed" / "dp_argus" / "curve" / "seed0_step0002000.json"  # scored at its cameras only
+    f.write_text(EvalResult("pick_place", "dp_argus", 10, {"fixed": 10}, timing={"step": 2000, "passes": 8.0}).to_json())
+    assert load_curves(tmp_path, cameras="training")[("pick_place", "fixed", "dp_argus")][-1] == (8.0, 100.0, 2000)
+    assert len(load_curves(tmp_path)[("pick_place", "fixed", "dp_argus")]) == 3  # no (a)-(e) point
+    f.unlink()
     # ARGUS reaches 80% there at 2 + 20/30 * 2 = 3.33 passes, DP at 4 + 30/40 * 2 = 5.5: 1.65x; DP's (a)-(e) at 3.33
     # passes: between (2.0, 0) and (4.0, 50) -> 33%
     assert speedup(train_c, ("pick_place", "fixed", "dp_none"), 80) == (pytest.approx(5.5 / (2 + 40 / 30)), True)
