@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from argus_bench import BENCHMARK_TASKS
-from argus_bench.evaluate import REGIONS, EvalResult
+from argus_bench.evaluate import EvalResult
 from argus_bench.tabletop.cameras import REGIONS
 from policies.evaluation import cell_path
 from study.paths import config_dir

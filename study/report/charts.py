@@ -51,8 +51,7 @@ def study_figure(cells: Sequence[Cell], out: str | Path) -> Path:
         raise ValueError("cells must hold at least one study result outside the demonstration-count cells; got none")
     fig, axes, nrows = _grid(plt, len(panels), 3.5)
     groups = [*REGIONS, "mean"]
-    methods = sorted({c.method for c in cells}, key=order_key)
-    colour = _colours(plt, methods)
+    colour = _colours(plt, [c.method for c in cells])
     for ax, (task, regime) in zip(axes.flat, panels):
         rows = summarise([c for c in cells if (c.task, c.regime) == (task, regime)])
         w = 0.8 / max(len(rows), 1)
