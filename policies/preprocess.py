@@ -112,17 +112,24 @@ class KYCPreprocess(Preprocess):
         cameras: dataset camera names.
         shared_encoder: one image encoder for all cameras, as KYC's Diffusion Policy has (the rays tell the
             cameras apart); False (default, the study's rows so far): one encoder per camera, as plain DP.
+        ray_scale: factor on the six ray channels (1: KYC's code, unnormalised). Under Adam every stem weight
+            moves at the same rate, so the input's scale sets how fast the ray term grows beside RGB's; with
+            constant rays (fixed regime) that term is a learned positional pattern ahead of the spatial softmax
+            (results/diagnosis/kyc_fixed/README.md).
     """
 
     name = "kyc"
     requires_calibration = True
     default_action_mode = "relative"  # KYC's recipe: actions relative to the end effector
 
-    def __init__(self, cameras: Sequence[str], shared_encoder: bool = False) -> None:
+    def __init__(self, cameras: Sequence[str], shared_encoder: bool = False, ray_scale: float = 1.0) -> None:
         super().__init__(cameras)
         if not isinstance(shared_encoder, bool):
             raise ValueError(f"shared_encoder must be true or false; got {shared_encoder!r}")
+        if isinstance(ray_scale, bool) or not isinstance(ray_scale, (int, float)) or not 0 < ray_scale < float("inf"):
+            raise ValueError(f"ray_scale must be a positive finite number (factor on the ray channels); got {ray_scale!r}")
         self.separate_encoders = not shared_encoder
+        self.ray_scale = float(ray_scale)
 
     def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
         return {c: (9, *image_size) for c in self.cameras}
@@ -133,7 +140,7 @@ class KYCPreprocess(Preprocess):
         v = gather_views(batch, self.cameras, calibration=True, where=f"preprocess={self.name}")
         img = v["images"]
         rays = plucker_rays(v["K"], v["T_world_cam"], tuple(img.shape[-2:]))  # [B, T, V, 6, H, W]
-        return {"views": torch.cat([img, rays.to(img.dtype)], dim=3)}
+        return {"views": torch.cat([img, (self.ray_scale * rays).to(img.dtype)], dim=3)}
 
 
 class ArgusPreprocess(Preprocess):

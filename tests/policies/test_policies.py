@@ -71,6 +71,12 @@ def test_kyc_views_are_image_plus_plucker_rays(synthetic_data_dir, tmp_path):
     assert len(encs) == 2 and all(e.backbone[0].in_channels == 9 for e in encs)
     shared = build(smoke(synthetic_data_dir, tmp_path / "shared", "preprocess=kyc", "preprocess.shared_encoder=true"))["policy"]
     assert not isinstance(shared.model.rgb_encoder, torch.nn.ModuleList) and shared.model.rgb_encoder.backbone[0].in_channels == 9
+    # ray_scale multiplies the ray channels only; a non-positive one is refused at the boundary
+    scaled = build(smoke(synthetic_data_dir, tmp_path / "scaled", "preprocess=kyc", "preprocess.ray_scale=0.1"))["preprocess"](batch)["views"]
+    torch.testing.assert_close(scaled[:, :, :, 3:], 0.1 * views[:, :, :, 3:])
+    torch.testing.assert_close(scaled[:, :, :, :3], views[:, :, :, :3])
+    with pytest.raises(ValueError, match=r"ray_scale must be a positive finite number .* got 0"):
+        build(smoke(synthetic_data_dir, tmp_path / "zero", "preprocess=kyc", "preprocess.ray_scale=0"))
 
 
 def test_kyc_zero_stem_starts_as_plain_dp_and_learns_the_rays(synthetic_data_dir, tmp_path):
