@@ -3,7 +3,8 @@
     python -m study run [benchmark=tabletop|metaworld] [tasks=<the benchmark's study tasks>] [regimes=fixed,diverse]
         [methods=<the rows with default: true>] [seeds=0] [jobs=1] [experiment=cpu] [demos=25,50,100]
         [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
-    python -m study run curves [same grid arguments]   # learning curves: every kept checkpoint evaluated
+    python -m study run curves [same grid arguments] [regions=fixed] [steps=1500,2000]
+                                                       # learning curves: every kept checkpoint evaluated
     python -m study report                             # docs/results.md + chart (+ learning curves) from the cell files
 
 A cell is (task, regime, method, seed) on a benchmark (the task names it); the methods are the study rows, ``configs/row/<method>.yaml``
@@ -35,6 +36,7 @@ the file the tables are made from; commit it.
 from __future__ import annotations
 
 import functools
+import json
 import logging
 import shlex
 import subprocess
@@ -211,23 +213,36 @@ def curve_file(results_dir: str | Path, cell: StudyCell, step: int) -> Path:
 
 
 def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study", results_dir: str | Path = "results",
-               episodes_per_region: int = 10, jobs: int = 1, dry_run: bool = False) -> dict:
+               episodes_per_region: int = 10, jobs: int = 1, dry_run: bool = False,
+               regions: Sequence[str] | None = None, steps: Sequence[int] | None = None) -> dict:
     """Evaluate every kept checkpoint (``checkpoints/step_<N>.pt``, ``keep_freq``) of the cells' runs in the five
     regions (reported seeds; fixed regime: and its training cameras): the learning curves (success vs dataset
-    passes). Existing points are skipped."""
+    passes). ``regions`` narrows what is scored (e.g. ``["fixed"]``: the training cameras only, a cheap curve) and
+    ``steps`` which checkpoints. A point whose file already holds the regions asked for is skipped; one that holds
+    fewer is scored again in both its own and the asked regions, so no point loses a region."""
+    if regions is not None:
+        bad = [r for r in regions if r not in ("fixed", *CURVE_REGIONS)]
+        if not regions or bad:
+            raise ValueError(f"regions must be among {['fixed', *CURVE_REGIONS]}; got {list(regions)}")
     todo = []
     for c in cells:
+        fixed = c.regime.split("-")[0] == "fixed"
+        # fixed regime: also its own cameras, where plain DP does learn (passes to 80% there: the paper's 4-6x)
+        want = list(regions) if regions is not None else (["fixed"] if fixed else []) + list(CURVE_REGIONS)
         for ck in sorted((c.run_dir(runs_dir) / "checkpoints").glob("step_*.pt")):
             step = int(ck.stem.split("_")[1])
-            if not curve_file(results_dir, c, step).exists():
-                todo.append((c, step, ck))
+            if steps is not None and step not in steps:
+                continue
+            dest = curve_file(results_dir, c, step)
+            have = list(json.loads(dest.read_text()).get("successes", {})) if dest.exists() else []
+            if not set(want) <= set(have):
+                order = ("fixed", *CURVE_REGIONS)
+                todo.append((c, step, ck, sorted(set(want) | set(have), key=order.index)))
 
-    def one(item: tuple[StudyCell, int, Path]) -> bool:
-        c, step, ck = item
+    def one(item: tuple[StudyCell, int, Path, list[str]]) -> bool:
+        c, step, ck, scored = item
         dest = curve_file(results_dir, c, step)
-        # fixed regime: also its own cameras, where plain DP does learn (passes to 80% there: the paper's 4-6x)
-        regions = ("fixed", *CURVE_REGIONS) if c.regime.split("-")[0] == "fixed" else CURVE_REGIONS
-        cmd = [sys.executable, str(eval_script()), f"checkpoint={ck}", f"env.regions=[{','.join(regions)}]",
+        cmd = [sys.executable, str(eval_script()), f"checkpoint={ck}", f"env.regions=[{','.join(scored)}]",
                f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"method={c.method}", f"results_file={dest}",
                "env.videos_per_region=0", "progress=false", f"hydra.run.dir={c.run_dir(runs_dir) / 'eval_curve' / ck.stem}"]
         if dry_run:
@@ -240,12 +255,13 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
 
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         oks = list(pool.map(one, todo))
-    return {"done": [t for t, ok in zip(todo, oks) if ok], "failed": [t for t, ok in zip(todo, oks) if not ok]}
+    return {"done": [t[:3] for t, ok in zip(todo, oks) if ok], "failed": [t[:3] for t, ok in zip(todo, oks) if not ok]}
 
 
 def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
     own = {"benchmark": "tabletop", "tasks": "", "regimes": "fixed,diverse", "methods": ",".join(default_methods()), "seeds": "0", "demos": "", "jobs": "1",
-           "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false"}
+           "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false",
+           "regions": "", "steps": ""}
     argv = list(argv)
     extra: list[str] = []
     if "--" in argv:
@@ -274,8 +290,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"benchmark must be one of {sorted(STUDY_TASKS)}; got {bench!r}")
         tasks = to_list("tasks", own["tasks"]) or list(STUDY_TASKS[bench])
         cells = grid(tasks, *(to_list(k, own[k]) for k in ("regimes", "methods")), seeds, demos, benchmark=bench)
+        regions, steps = to_list("regions", own["regions"]) or None, to_list("steps", own["steps"], int) or None
+        if not curves and (regions or steps):
+            raise ValueError(f"regions= and steps= belong to 'study run curves'; got regions={own['regions']!r} "
+                             f"steps={own['steps']!r} for the study itself")
         if curves:
-            cur = run_curves(cells, own["runs_dir"], own["results_dir"], jobs=jobs, dry_run=dry)
+            cur = run_curves(cells, own["runs_dir"], own["results_dir"], jobs=jobs, dry_run=dry, regions=regions, steps=steps)
             print(f"{len(cur['done'])} learning-curve point(s) evaluated, {len(cur['failed'])} failed")
             return 1 if cur["failed"] else 0
         out = run_study(cells, own["experiment"], own["runs_dir"], own["results_dir"], jobs, extra, dry)

@@ -130,7 +130,9 @@ def curves_markdown(curves: Curves, chart: str | None, training: Curves | None =
         lines += ["", "### At the training cameras (fixed regime)", "",
                   "The same checkpoints at the fixed regime's own camera pair (dashed in the chart): plain DP learns "
                   "there, so the passes each method needs to reach 80% compare learning speed (the paper's 4-6x); the "
-                  "last column is each method's mean over (a)-(e) at the passes DP + ARGUS needed to reach 80% there.", "",
+                  "last column is each method's mean over (a)-(e) at the passes DP + ARGUS needed to reach 80% there "
+                  "(points at the training cameras only: `python -m study run curves regimes=fixed regions=fixed`; "
+                  "full ones at chosen checkpoints: `... regions=fixed,a,b,c,d,e steps=1500,2000`).", "",
                   "| task, regime | method | points (passes: success % at the training cameras) | passes to 80% "
                   "| ARGUS faster, to 80% | (a)-(e) at ARGUS's 80% point |", "|---|---|---|---:|---:|---:|"]
         for (t, r, m), pts in sorted(training.items(), key=lambda kv: (kv[0][0], kv[0][1], order_key(kv[0][2]))):

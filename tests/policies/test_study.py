@@ -111,6 +111,17 @@ def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
     assert point["timing"]["step"] == 2 and abs(point["timing"]["passes"] - 2 * 16 / frames) < 1e-9
     assert set(point["successes"]) == {"fixed", "a", "b", "c", "d", "e"}  # a fixed-regime cell: its own cameras too
     assert not run_curves(cells, runs, results, episodes_per_region=1)["done"]  # evaluated once
+    # a cheap point (training cameras only) is completed later by the full curve, keeping what it had
+    curve_file(results, cells[0], 2).unlink()
+    assert not run_curves(cells, runs, results, episodes_per_region=1, steps=[3])["done"]  # no such checkpoint
+    assert len(run_curves(cells, runs, results, episodes_per_region=1, regions=["fixed"])["done"]) == 1
+    assert set(json.loads(curve_file(results, cells[0], 2).read_text())["successes"]) == {"fixed"}
+    assert not run_curves(cells, runs, results, episodes_per_region=1, regions=["fixed"])["done"]
+    assert len(run_curves(cells, runs, results, episodes_per_region=1)["done"]) == 1
+    assert set(json.loads(curve_file(results, cells[0], 2).read_text())["successes"]) == {"fixed", "a", "b", "c", "d", "e"}
+    with pytest.raises(ValueError, match=r"regions must be among .* got \['top'\]"):
+        run_curves(cells, runs, results, regions=["top"])
+    assert main(["regions=fixed"]) == 2  # the study itself takes no regions=
 
 
 def test_demos_cells_take_the_experiments_root_and_stale_roots_are_refused(tmp_path):
