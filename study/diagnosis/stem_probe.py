@@ -7,6 +7,9 @@ The checkpoint is the one ``study/diagnosis/retrain_and_score.sh dp_kyc_absolute
 this probe on it). Splits the first convolution of each camera encoder into its RGB and ray parts, on
 ``frames`` training frames (eval mode: centre crop), and prints (and writes to ``out``; ``out=`` to only print)
 their weight norms, spatial variance (within an image) and variance across frames (what tells layouts apart).
+Then, for any DP head (KYC or not), where its spatial-softmax keypoints go: their spread across the frames (mean
+over keypoints of the std of their image position, in the softmax's [-1, 1] coordinates) and, for KYC, the same
+with the ray channels zeroed and how far zeroing them moves the keypoints (do constant rays pin the keypoints?).
 """
 
 from __future__ import annotations
@@ -21,26 +24,52 @@ from torch import nn
 from argus.cli import parse_kv, run_tool, to_int
 from argus.io import atomic_write_text
 
-__all__ = ["main", "stem_probe"]
+__all__ = ["keypoint_probe", "main", "stem_probe"]
 
 ARGS = {"checkpoint": "outputs/diagnosis/kyc_fixed/dp_kyc_absolute/checkpoints/last.pt",
         "root": "data/bench_pick_place_fixed_cpu64", "frames": "32", "out": "results/diagnosis/kyc_fixed/stem_probe.txt"}
 
 
-@torch.no_grad()
-def stem_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> list[str]:
-    """One line per camera encoder: ``|W_rgb|``, ``|W_ray|`` of its first convolution, and the spatial and
-    across-frame variance of the RGB and ray parts of its response on ``frames`` frames of ``root``."""
+def _views_and_encoders(policy: nn.Module, root: str | Path, frames: int) -> tuple[torch.Tensor, list[nn.Module]]:
+    """``views [B, N, C, h, w]`` of ``frames`` frames spread over ``root`` (last observation step), and one image
+    encoder per view (a shared encoder repeated)."""
     from study.offline import _frames_dataset
 
     ds = _frames_dataset(policy, root)
     items = [ds[int(i)] for i in range(0, len(ds), max(1, len(ds) // frames))][:frames]
     batch = torch.utils.data.default_collate(items)
     obs = {k: v for k, v in batch.items() if k != "action" and not k.endswith("_is_pad")}
-    views = policy.preprocess(obs)["views"][:, -1]  # [B, N, C, h, w]: RGB then the six ray channels
+    views = policy.preprocess(obs)["views"][:, -1]
+    enc = policy.model.rgb_encoder
+    return views, list(enc) if isinstance(enc, nn.ModuleList) else [enc] * views.shape[1]
+
+
+@torch.no_grad()
+def keypoint_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> list[str]:
+    """One line per view: the spread of the encoder's spatial-softmax keypoints across ``frames`` frames of
+    ``root`` (eval mode: centre crop) and, with rays beside RGB, the spread with the rays zeroed and the mean
+    keypoint shift zeroing them causes."""
+    views, encs = _views_and_encoders(policy, root, frames)
+    lines = []
+    for n, enc in enumerate(encs):
+        x = enc.center_crop(views[:, n]) if enc.do_crop else views[:, n]
+        kp = enc.pool(enc.backbone(x))  # [B, K, 2]
+        line = f"camera {n}: keypoint spread {kp.std(0).norm(dim=-1).mean():.3f}"
+        if x.shape[1] > 3:
+            kp0 = enc.pool(enc.backbone(torch.cat([x[:, :3], torch.zeros_like(x[:, 3:])], dim=1)))
+            line += (f"; rays zeroed: spread {kp0.std(0).norm(dim=-1).mean():.3f}, "
+                     f"keypoints moved {(kp0 - kp).norm(dim=-1).mean():.3f}")
+        lines.append(line)
+    return lines
+
+
+@torch.no_grad()
+def stem_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> list[str]:
+    """One line per camera encoder: ``|W_rgb|``, ``|W_ray|`` of its first convolution, and the spatial and
+    across-frame variance of the RGB and ray parts of its response on ``frames`` frames of ``root``."""
+    views, encs = _views_and_encoders(policy, root, frames)  # views: RGB then the six ray channels
     if views.shape[2] <= 3:
         raise ValueError(f"checkpoint must be a KYC head (rays beside RGB: 9 input channels); got {views.shape[2]} channels")
-    encs = policy.model.rgb_encoder if isinstance(policy.model.rgb_encoder, nn.ModuleList) else [policy.model.rgb_encoder]
     spatial = lambda t: t.var(dim=(-2, -1)).mean().item()  # noqa: E731 - within an image, averaged over channels and frames
     across = lambda t: t.var(dim=0).mean().item()  # noqa: E731 - between frames: what tells layouts apart
     lines = []
@@ -64,7 +93,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         from policies.evaluation import load_policy
 
         policy, _ = load_policy(a["checkpoint"])
-        text = "\n".join(stem_probe(policy, a["root"], a["frames"])) + "\n"
+        kyc = getattr(policy.preprocess, "name", None) == "kyc"
+        lines = (stem_probe(policy, a["root"], a["frames"]) if kyc else []) + keypoint_probe(policy, a["root"], a["frames"])
+        text = "\n".join(lines) + "\n"
         print(text, end="")
         if a["out"]:
             Path(a["out"]).parent.mkdir(parents=True, exist_ok=True)

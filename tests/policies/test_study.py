@@ -288,3 +288,7 @@ def test_stem_probe_splits_a_kyc_stem(bench_dataset_root, tmp_path, one_thread):
     dest = tmp_path / "probe.txt"
     assert probe_main([f"checkpoint={out['checkpoint']}", f"root={bench_dataset_root}", "frames=8", f"out={dest}"]) == 0
     assert dest.read_text().splitlines()[0].split(";")[0] == lines[0].split(";")[0]
+    # then where the spatial-softmax keypoints go, with and without the rays
+    kp = dest.read_text().splitlines()[2:]
+    assert len(kp) == 2 and all(re.fullmatch(r"camera \d: keypoint spread [\d.]+; rays zeroed: spread [\d.]+, keypoints moved [\d.]+", k)
+                                for k in kp), kp
