@@ -27,6 +27,7 @@ OLD_ROWS = {
     "dp_kyc_faithful": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized"),  # issue 23
     "dp_kyc_ray_scaled": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized",  # issue 23
                           "preprocess.ray_scale=0.1"),
+    "dp_kyc_absolute_ray_scaled": ("policy=dp", "preprocess=kyc", "policy.action_mode=absolute", "preprocess.ray_scale=0.1"),
     "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
     "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),
     "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
