@@ -220,10 +220,9 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
     passes). ``regions`` narrows what is scored (e.g. ``["fixed"]``: the training cameras only, a cheap curve) and
     ``steps`` which checkpoints. A point whose file already holds the regions asked for is skipped; one that holds
     fewer is scored again in both its own and the asked regions, so no point loses a region."""
-    if regions is not None:
-        bad = [r for r in regions if r not in ("fixed", *CURVE_REGIONS)]
-        if not regions or bad:
-            raise ValueError(f"regions must be among {['fixed', *CURVE_REGIONS]}; got {list(regions)}")
+    known = ("fixed", *CURVE_REGIONS)  # the training cameras, then the five regions: the order points are scored in
+    if regions is not None and (not regions or any(r not in known for r in regions)):
+        raise ValueError(f"regions must be among {list(known)}; got {list(regions)}")
     todo = []
     for c in cells:
         fixed = c.regime.split("-")[0] == "fixed"
@@ -236,8 +235,7 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
             dest = curve_file(results_dir, c, step)
             have = list(json.loads(dest.read_text()).get("successes", {})) if dest.exists() else []
             if not set(want) <= set(have):
-                order = ("fixed", *CURVE_REGIONS)
-                todo.append((c, step, ck, sorted(set(want) | set(have), key=order.index)))
+                todo.append((c, step, ck, sorted(set(want) | set(have), key=known.index)))
 
     def one(item: tuple[StudyCell, int, Path, list[str]]) -> bool:
         c, step, ck, scored = item

@@ -49,7 +49,10 @@ def keypoint_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> lis
     """One line per view: the spread of the encoder's spatial-softmax keypoints across ``frames`` frames of
     ``root`` (eval mode: centre crop) and, with rays beside RGB, the spread with the rays zeroed and the mean
     keypoint shift zeroing them causes."""
-    views, encs = _views_and_encoders(policy, root, frames)
+    return _keypoint_lines(*_views_and_encoders(policy, root, frames))
+
+
+def _keypoint_lines(views: torch.Tensor, encs: list[nn.Module]) -> list[str]:
     lines = []
     for n, enc in enumerate(encs):
         x = enc.center_crop(views[:, n]) if enc.do_crop else views[:, n]
@@ -67,8 +70,11 @@ def keypoint_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> lis
 def stem_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> list[str]:
     """One line per camera encoder: ``|W_rgb|``, ``|W_ray|`` of its first convolution, and the spatial and
     across-frame variance of the RGB and ray parts of its response on ``frames`` frames of ``root``."""
-    views, encs = _views_and_encoders(policy, root, frames)  # views: RGB then the six ray channels
-    if views.shape[2] <= 3:
+    return _stem_lines(*_views_and_encoders(policy, root, frames))
+
+
+def _stem_lines(views: torch.Tensor, encs: list[nn.Module]) -> list[str]:
+    if views.shape[2] <= 3:  # views: RGB then the six ray channels
         raise ValueError(f"checkpoint must be a KYC head (rays beside RGB: 9 input channels); got {views.shape[2]} channels")
     spatial = lambda t: t.var(dim=(-2, -1)).mean().item()  # noqa: E731 - within an image, averaged over channels and frames
     across = lambda t: t.var(dim=0).mean().item()  # noqa: E731 - between frames: what tells layouts apart
@@ -93,8 +99,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from policies.evaluation import load_policy
 
         policy, _ = load_policy(a["checkpoint"])
-        kyc = getattr(policy.preprocess, "name", None) == "kyc"
-        lines = (stem_probe(policy, a["root"], a["frames"]) if kyc else []) + keypoint_probe(policy, a["root"], a["frames"])
+        with torch.no_grad():  # one pass over the frames serves both probes
+            views, encs = _views_and_encoders(policy, a["root"], a["frames"])
+            kyc = getattr(policy.preprocess, "name", None) == "kyc"
+            lines = (_stem_lines(views, encs) if kyc else []) + _keypoint_lines(views, encs)
         text = "\n".join(lines) + "\n"
         print(text, end="")
         if a["out"]:
