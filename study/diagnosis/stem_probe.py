@@ -47,18 +47,23 @@ def _views_and_encoders(policy: nn.Module, root: str | Path, frames: int) -> tup
 @torch.no_grad()
 def keypoint_probe(policy: nn.Module, root: str | Path, frames: int = 32) -> list[str]:
     """One line per view: the spread of the encoder's spatial-softmax keypoints across ``frames`` frames of
-    ``root`` (eval mode: centre crop) and, with rays beside RGB, the spread with the rays zeroed and the mean
+    ``root`` (eval mode: centre crop) and, for a KYC head, the spread with the rays zeroed and the mean
     keypoint shift zeroing them causes."""
-    return _keypoint_lines(*_views_and_encoders(policy, root, frames))
+    return _keypoint_lines(*_views_and_encoders(policy, root, frames), rays=_is_kyc(policy))
 
 
-def _keypoint_lines(views: torch.Tensor, encs: list[nn.Module]) -> list[str]:
+def _is_kyc(policy: nn.Module) -> bool:
+    """Whether channels 3: of the views are KYC's Plucker rays (an ARGUS head's extra channels are not)."""
+    return getattr(policy.preprocess, "name", None) == "kyc"
+
+
+def _keypoint_lines(views: torch.Tensor, encs: list[nn.Module], rays: bool) -> list[str]:
     lines = []
     for n, enc in enumerate(encs):
         x = enc.center_crop(views[:, n]) if enc.do_crop else views[:, n]
         kp = enc.pool(enc.backbone(x))  # [B, K, 2]
         line = f"camera {n}: keypoint spread {kp.std(0).norm(dim=-1).mean():.3f}"
-        if x.shape[1] > 3:
+        if rays:  # channels 3: are the six ray channels
             kp0 = enc.pool(enc.backbone(torch.cat([x[:, :3], torch.zeros_like(x[:, 3:])], dim=1)))
             line += (f"; rays zeroed: spread {kp0.std(0).norm(dim=-1).mean():.3f}, "
                      f"keypoints moved {(kp0 - kp).norm(dim=-1).mean():.3f}")
@@ -101,8 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         policy, _ = load_policy(a["checkpoint"])
         with torch.no_grad():  # one pass over the frames serves both probes
             views, encs = _views_and_encoders(policy, a["root"], a["frames"])
-            kyc = getattr(policy.preprocess, "name", None) == "kyc"
-            lines = (_stem_lines(views, encs) if kyc else []) + _keypoint_lines(views, encs)
+            kyc = _is_kyc(policy)
+            lines = (_stem_lines(views, encs) if kyc else []) + _keypoint_lines(views, encs, rays=kyc)
         text = "\n".join(lines) + "\n"
         print(text, end="")
         if a["out"]:

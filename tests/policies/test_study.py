@@ -293,3 +293,20 @@ def test_stem_probe_splits_a_kyc_stem(bench_dataset_root, tmp_path, one_thread):
     kp = dest.read_text().splitlines()[2:]
     assert len(kp) == 2 and all(re.fullmatch(r"camera \d: keypoint spread [\d.]+; rays zeroed: spread [\d.]+, keypoints moved [\d.]+", k)
                                 for k in kp), kp
+
+
+def test_keypoint_probe_zeroes_only_kyc_rays(bench_dataset_root, tmp_path, one_thread):
+    """An ARGUS head with the coverage mask beside RGB has 4 channels, none of them rays: the keypoint probe
+    reports their spread and does not zero the extra channel as if it were KYC's rays."""
+    from policies.evaluation import load_policy
+    from policies.training import train
+    from study.diagnosis.stem_probe import keypoint_probe
+    from torch import nn
+
+    out = train(compose_train(["experiment=smoke", "policy=dp", "preprocess=argus", "preprocess.append_mask=true", "dataset=bench",
+                               f"dataset.root={bench_dataset_root}", "steps=1", "progress=false", f"output_dir={tmp_path}"]))
+    policy, _ = load_policy(out["checkpoint"])
+    enc = policy.model.rgb_encoder
+    assert (enc[0] if isinstance(enc, nn.ModuleList) else enc).backbone[0].in_channels == 4
+    lines = keypoint_probe(policy, bench_dataset_root, frames=4)
+    assert len(lines) == 1 and re.fullmatch(r"camera 0: keypoint spread [\d.]+", lines[0]), lines
