@@ -24,6 +24,7 @@ OLD_ROWS = {
     "dp_kyc_zero_stem": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra"),  # new in issue 23: no old runs
     "dp_kyc_zero_stem_absolute": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra", "policy.action_mode=absolute"),
     "dp_argus_erase": ("policy=dp", "preprocess=argus", "policy.augment_erase=0.5"),  # new in issue 23
+    "dp_argus_obs2": ("policy=dp", "preprocess=argus", "policy.n_obs_steps=2"),  # new in issue 23
     "dp_kyc_faithful": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized"),  # issue 23
     "dp_kyc_ray_scaled": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized",  # issue 23
                           "preprocess.ray_scale=0.1"),
