@@ -8,7 +8,7 @@
     python -m study report                             # docs/results.md + chart (+ learning curves) from the cell files
 
 A cell is (task, regime, method, seed) on a benchmark (the task names it); the methods are the study rows, ``configs/row/<method>.yaml``
-(:mod:`study.rows`: dp_none, dp_argus, dp_kyc, dp_vista_depth by default; also dp_kyc_absolute,
+(:mod:`study.rows`: dp_none, dp_argus, dp_kyc_absolute_ray_scaled (KYC), dp_vista_depth by default; also dp_kyc, dp_kyc_absolute,
 dp_argus_features, dp_argus_learned_camera, dp_argus_vggt, dp_argus_vggt_calib, dda_none, dda_argus). Each runs
 ``train.py experiment=<experiment> row=<method>`` (rows of another head: ``experiment=<experiment>_<head>``,
 e.g. ``cpu_dda``; on Meta-World ``<experiment>_metaworld``, e.g. ``cpu_metaworld``) in
@@ -30,7 +30,7 @@ the file the tables are made from; commit it.
 - ``demos=25,50,100``: the same cells on datasets of N demonstrations (generated once each), filed
   under ``<task>/<regime>-<N>demos/``; the report plots success vs demonstrations.
 - The DP rows of the grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
-  row=dp_none,dp_argus,dp_kyc,dp_vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
+  row=dp_none,dp_argus,dp_kyc_absolute_ray_scaled,dp_vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
 """
 
 from __future__ import annotations

@@ -16,3 +16,4 @@ row:                            # read by study/ (grid and tables), not by train
   order: 20
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false
+  chart: false                  # a diagnosis: the tables show it, the bar chart does not

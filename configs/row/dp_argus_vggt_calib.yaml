@@ -18,3 +18,4 @@ row:                            # read by study/ (grid and tables), not by train
   order: 21
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false
+  chart: false                  # a diagnosis: the tables show it, the bar chart does not

@@ -1,5 +1,5 @@
 # @package _global_
-# Study row dp_kyc_absolute_ray_scaled: dp_kyc_absolute (KYC's rays through a fresh 9-channel stem, plain DP's absolute
+# Study row dp_kyc_absolute_ray_scaled, the study's KYC row (default): dp_kyc_absolute (KYC's rays through a fresh 9-channel stem, plain DP's absolute
 # actions: 0/10 at its own cameras) with the ray channels scaled by 0.1, the one difference. With absolute actions the
 # ray part of the stem's response grew to 5-7x the RGB part's spatial variance (stem probe) and broke the head; at 0.1
 # it stays at a fifteenth of it (row dp_kyc_ray_scaled's probe). Deviations from KYC's code: the scale and the actions.
@@ -15,7 +15,7 @@ preprocess:
 policy:
   action_mode: absolute
 row:                            # read by study/ (grid and tables), not by training
-  label: "DP + KYC rays x 0.1, absolute actions"
-  order: 71
+  label: "DP + KYC (Plücker rays x 0.1, absolute actions)"
+  order: 59
   head: dp                      # recipe: experiment=<experiment> (cpu)
-  default: false
+  default: true

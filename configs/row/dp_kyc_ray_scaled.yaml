@@ -20,3 +20,4 @@ row:                            # read by study/ (grid and tables), not by train
   order: 63
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false
+  chart: false                  # a diagnosis: the tables show it, the bar chart does not

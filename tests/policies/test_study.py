@@ -170,7 +170,7 @@ def test_every_row_file_composes_into_the_training_it_names():
     rows = study_rows.rows()
     assert set(rows) == set(OLD_ROWS)
     assert [r.order for r in rows.values()] == sorted(r.order for r in rows.values())  # table order
-    assert study_rows.default_methods() == ("dp_argus", "dp_none", "dp_kyc", "dp_vista_depth")
+    assert study_rows.default_methods() == ("dp_argus", "dp_none", "dp_kyc_absolute_ray_scaled", "dp_vista_depth")
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
         plain = compose("train", overrides=["experiment=cpu"])
         assert "row" not in plain and plain.method is None  # train.yaml composes without a row, as before
