@@ -20,6 +20,7 @@ TOOLS: dict[str, tuple[str, str]] = {
     "reconstruction": ("study.reconstruction_eval", "the RGB-only VGGT against sensor depth, in canonical views"),
     "figures": ("study.figures", "the protocol figure: the five camera regions and sample views"),
     "stem-probe": ("study.diagnosis.stem_probe", "KYC diagnosis: the stem convolution's RGB and ray responses"),
+    "mw-views": ("study.diagnosis.metaworld_views", "Meta-World diagnosis: canonical coverage and visibility per region"),
 }
 """tool -> (module with ``main(argv)``, one line on what it does)."""
 

@@ -206,7 +206,7 @@ def test_a_row_file_without_its_block_or_name_is_refused(tmp_path):
 
 BAD_VALUES = {"run": ["seeds=x"], "report": ["study", "results_dir=/nonexistent/results"],
               "offline": ["checkpoint=x.pt", "root=y", "frames=many"], "reconstruction": ["layouts=many"],
-              "figures": ["task=fly"], "stem-probe": ["frames=0"]}
+              "figures": ["task=fly"], "stem-probe": ["frames=0"], "mw-views": ["layouts=0"]}
 
 
 @pytest.mark.parametrize("tool", sorted(BAD_VALUES))
@@ -231,7 +231,7 @@ def test_python_m_study_lists_the_tools_and_the_module_spellings_still_run(monke
     listed = subprocess.run([sys.executable, "-m", "study"], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert listed.returncode == 0 and [ln.split()[0] for ln in listed.stdout.splitlines()[2:]] == list(TOOLS)
     assert study_main(["nope"]) == 2
-    assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe; " \
+    assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe, mw-views; " \
         "got 'nope' (python -m study lists them)\n"
     monkeypatch.setattr(sys, "argv", ["study.report", "colour=red"])  # python -m study.report colour=red: a thin alias
     with pytest.raises(SystemExit) as e:
@@ -311,3 +311,23 @@ def test_keypoint_probe_zeroes_only_kyc_rays(bench_dataset_root, tmp_path, one_t
     assert (enc[0] if isinstance(enc, nn.ModuleList) else enc).backbone[0].in_channels == 4
     lines = keypoint_probe(policy, bench_dataset_root, frames=4)
     assert len(lines) == 1 and re.fullmatch(r"camera 0: keypoint spread [\d.]+", lines[0]), lines
+
+
+def test_metaworld_views_visibility_is_a_depth_test():
+    """A camera at the origin looking down +z at a wall 1 m away: a point on the wall is seen, one behind it, behind
+    the camera or outside the image is not; and the tool refuses bad arguments by name."""
+    import numpy as np
+
+    from study.diagnosis.metaworld_views import parse_args, visible
+
+    K, T, depth = np.array([[50.0, 0, 32], [0, 50.0, 32], [0, 0, 1]]), np.eye(4), np.full((64, 64), 1.0)
+    assert visible(np.array([0.1, 0.0, 1.0]), depth, K, T)
+    assert not visible(np.array([0.1, 0.0, 1.5]), depth, K, T)  # hidden by the wall
+    assert not visible(np.array([0.0, 0.0, -1.0]), depth, K, T)  # behind the camera
+    assert not visible(np.array([2.0, 0.0, 1.0]), depth, K, T)  # outside the image
+    assert not visible(np.array([0.1, 0.0, 1.0]), np.zeros((64, 64)), K, T)  # no measurement there
+    assert parse_args(["steps=40,10,10"])["steps"] == [10, 40]
+    with pytest.raises(ValueError, match="task must be one of"):
+        parse_args(["task=fly-v3"])
+    with pytest.raises(ValueError, match="steps must"):
+        parse_args(["steps=-1"])
