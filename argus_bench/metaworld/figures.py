@@ -102,6 +102,24 @@ def canonical_layer(task: str, image_size: int = 96):
     return ARGUS(DepthReconstruction(), cam, align_mode="pair", workspace=workspace_box(task), radius_world=0.012)
 
 
+def observation_tensors(obs: dict, cams: Sequence[str] = ("cam0", "cam1")) -> tuple[torch.Tensor, ...]:
+    """One env observation -> ``images [1, V, H, W, 3]`` uint8, ``K [1, V, 3, 3]``, ``T_world_cam [1, V, 4, 4]`` and
+    ``depth [1, V, H, W]``: the layer's inputs."""
+    def stack(key: str, shape: tuple[int, ...] | None = None) -> torch.Tensor:
+        t = torch.stack([torch.from_numpy(obs[key.format(c)]) for c in cams])
+        return (t.reshape(len(cams), *shape) if shape else t)[None]
+
+    return (stack("observation.images.{}"), stack("camera.{}.K", (3, 3)), stack("camera.{}.T_world_cam", (4, 4)),
+            stack("observation.depth.{}"))
+
+
+@torch.no_grad()
+def canonical_of(layer, obs: dict):
+    """The ARGUS output (sensor depth) of one env observation's two cameras."""
+    img, K, T, depth = observation_tensors(obs)
+    return layer(img, K, T, depth=depth)
+
+
 def canonical_views(tasks: Sequence[str], size: int = 128, seed: int = 0, layout: int = 3, steps: int = 10,
                     canonical_size: int = 96) -> Image.Image:
     """Rows: tasks; columns: regions (a)-(e): the canonical view of each region's camera pair (same layout, same step)."""
@@ -118,13 +136,7 @@ def canonical_views(tasks: Sequence[str], size: int = 128, seed: int = 0, layout
             ex = env.expert()
             for _ in range(steps):
                 obs, *_ = env.step(ex.act())
-            cams = ("cam0", "cam1")
-            img = torch.stack([torch.from_numpy(obs[f"observation.images.{c}"]) for c in cams])[None]
-            K = torch.stack([torch.from_numpy(obs[f"camera.{c}.K"]).reshape(3, 3) for c in cams])[None]
-            T = torch.stack([torch.from_numpy(obs[f"camera.{c}.T_world_cam"]).reshape(4, 4) for c in cams])[None]
-            depth = torch.stack([torch.from_numpy(obs[f"observation.depth.{c}"]) for c in cams])[None]
-            with torch.no_grad():
-                out = layer(img, K, T, depth=depth)
+            out = canonical_of(layer, obs)
             view = (out.image[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
             grid.paste(Image.fromarray(view), (150 + j * canonical_size, pad + i * canonical_size))
         env.close()

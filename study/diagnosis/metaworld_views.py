@@ -11,7 +11,7 @@ differ). At each step it measures, per camera setting:
   camera at ``size`` px) against the fixed pair's for the same state: what a head trained in the fixed regime
   meets;
 - ``object_seen`` / ``goal_seen``: the fraction of (layout, step) samples where the task's object / goal point is
-  visible (a depth test: the rendered depth at its pixel within 2 cm of its own) in at least one of the two
+  visible (a depth test: the rendered depth at its pixel at most 4 cm nearer than its own) in at least one of the two
   cameras: what the arm, the object or the fixtures hide.
 
 Writes ``<out>/summary.json`` and ``<out>/canonical.png`` (rows: layout 0 at each step; columns: fixed, (a)-(e)).
@@ -34,7 +34,8 @@ from argus.io import atomic_write_text
 __all__ = ["main", "visible"]
 
 SETTINGS = ("fixed", "a", "b", "c", "d", "e")
-TOLERANCE_M = 0.02
+TOLERANCE_M = 0.04
+"""Depth-test slack: the task points are object centres, so the surface in front of one is up to its size nearer."""
 
 
 def visible(point: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, tol: float = TOLERANCE_M) -> bool:
@@ -53,7 +54,7 @@ def visible(point: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam: np
 
 def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, Image.Image]:
     from argus_bench.metaworld.env import MetaWorldEnv
-    from argus_bench.metaworld.figures import canonical_layer
+    from argus_bench.metaworld.figures import canonical_layer, canonical_of, observation_tensors
 
     env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size)
     cams = ("cam0", "cam1")
@@ -66,12 +67,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, 
             ex = env.expert()
             for k in range(max(steps) + 1):
                 if k in steps:
-                    img = torch.stack([torch.from_numpy(obs[f"observation.images.{c}"]) for c in cams])[None]
-                    K = torch.stack([torch.from_numpy(obs[f"camera.{c}.K"]).reshape(3, 3) for c in cams])[None]
-                    T = torch.stack([torch.from_numpy(obs[f"camera.{c}.T_world_cam"]).reshape(4, 4) for c in cams])[None]
-                    depth = torch.stack([torch.from_numpy(obs[f"observation.depth.{c}"]) for c in cams])[None]
-                    with torch.no_grad():
-                        out = layer(img, K, T, depth=depth)
+                    _, K, T, _ = observation_tensors(obs)
+                    out = canonical_of(layer, obs)
                     masks[layout, k, setting] = out.mask[0, 0] > 0.5
                     if layout == 0:
                         pictures[k, setting] = (out.image[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
