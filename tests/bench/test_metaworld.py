@@ -363,3 +363,16 @@ def test_cpu_metaworld_trains_and_its_checkpoint_evaluates_on_metaworld(tmp_path
                         "--eval.use_async_envs=false", "--seed=0", f"--output_dir={le}"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     assert json.loads((le / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
+
+
+def test_canonical_views_of_the_docs_figure_render_each_region():
+    """docs/metaworld_canonical.png's grid: one canonical view per region, each covering most of its cell (the
+    working box fills the fitted canonical camera)."""
+    from argus_bench.metaworld.figures import canonical_views
+
+    size = 32
+    grid = np.asarray(canonical_views(["push-v3"], size=64, canonical_size=size))
+    assert grid.shape == (size + 18, 5 * size + 150, 3)
+    cells = grid[18:, 150:].reshape(size, 5, size, 3)
+    covered = (cells.sum(-1) > 0).mean(axis=(0, 2))  # black = nothing splatted there
+    assert (covered > 0.5).all(), covered
