@@ -29,6 +29,7 @@ import torch
 from PIL import Image
 
 from argus.cli import parse_kv, run_tool, to_int, to_list
+from argus.geometry import invert_rigid, project_points, transform_points
 from argus.io import atomic_write_text
 
 __all__ = ["main", "visible"]
@@ -38,27 +39,28 @@ TOLERANCE_M = 0.04
 """Depth-test slack: the task points are object centres, so the surface in front of one is up to its size nearer."""
 
 
-def visible(point: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, tol: float = TOLERANCE_M) -> bool:
-    """Whether world ``point [3]`` is seen by a camera with z-depth map ``depth [H, W]`` (m), intrinsics ``K [3, 3]``
-    and pose ``T_world_cam [4, 4]`` (OpenCV): in front, inside the image, and not behind a nearer surface."""
-    pc = (point - T_world_cam[:3, 3]) @ T_world_cam[:3, :3]
-    if pc[2] <= 0:
-        return False
-    u, v = (K[:2, :2] @ (pc[:2] / pc[2]) + K[:2, 2]).astype(float)
-    H, W = depth.shape
-    if not (0 <= u < W and 0 <= v < H):
-        return False
-    d = float(depth[int(v), int(u)])
-    return d > 0 and d > pc[2] - tol
+def visible(points: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_cam: torch.Tensor,
+            tol: float = TOLERANCE_M) -> torch.Tensor:
+    """Whether world ``points [P, 3]`` are seen by cameras with z-depth maps ``depth [V, H, W]`` (m, 0 = none),
+    intrinsics ``K [V, 3, 3]`` and poses ``T_world_cam [V, 4, 4]`` (OpenCV): ``[V, P]`` bool, in front, inside the
+    image, and not behind a nearer surface."""
+    pc = transform_points(invert_rigid(T_world_cam.double()), points.double().expand(len(K), -1, -1))  # [V, P, 3]
+    uv, z = project_points(pc, K.double())
+    H, W = depth.shape[-2:]
+    inside = (z > 0) & (uv[..., 0] >= 0) & (uv[..., 0] < W) & (uv[..., 1] >= 0) & (uv[..., 1] < H)
+    u, v = uv[..., 0].clamp(0, W - 1).long(), uv[..., 1].clamp(0, H - 1).long()
+    d = depth.double().flatten(1).gather(1, v * W + u)  # [V, P]: the depth at each point's pixel
+    return inside & (d > 0) & (d > z - tol)
 
 
+@torch.no_grad()
 def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, Image.Image]:
     from argus_bench.metaworld.env import MetaWorldEnv
-    from argus_bench.metaworld.figures import canonical_layer, canonical_of, observation_tensors
+    from argus_bench.metaworld.figures import canonical_layer, observation_tensors
 
     env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size)
-    cams = ("cam0", "cam1")
-    masks: dict[tuple[int, int, str], torch.Tensor] = {}
+    fixed_masks: dict[tuple[int, int], torch.Tensor] = {}
+    ious: dict[str, list[float]] = {s: [] for s in SETTINGS}
     seen = {s: {"object": [], "goal": []} for s in SETTINGS}
     pictures: dict[tuple[int, str], np.ndarray] = {}
     for layout in range(layouts):
@@ -67,28 +69,28 @@ def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, 
             ex = env.expert()
             for k in range(max(steps) + 1):
                 if k in steps:
-                    _, K, T, _ = observation_tensors(obs)
-                    out = canonical_of(layer, obs)
-                    masks[layout, k, setting] = out.mask[0, 0] > 0.5
+                    img, K, T, depth = observation_tensors(obs)
+                    out = layer(img, K, T, depth=depth)
+                    mask = out.mask[0, 0] > 0.5
+                    if setting == "fixed":  # first in SETTINGS: the reference of the other settings' IoU
+                        fixed_masks[layout, k] = mask
+                    f = fixed_masks.get((layout, k))
+                    if f is not None:
+                        ious[setting].append(float((mask & f).sum() / (mask | f).sum().clamp(min=1)))
                     if layout == 0:
                         pictures[k, setting] = (out.image[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
                     p = env.task.privileged()
-                    for what, point in (("object", p["objects"][0]), ("goal", p["goal"])):
-                        seen[setting][what].append(any(
-                            visible(point, obs[f"observation.depth.{c}"], K[0, i].numpy(), T[0, i].numpy().astype(float))
-                            for i, c in enumerate(cams)))
+                    points = torch.from_numpy(np.stack([p["objects"][0], p["goal"]]))
+                    object_seen, goal_seen = visible(points, depth[0], K[0], T[0]).any(0).tolist()  # in either camera
+                    seen[setting]["object"].append(object_seen)
+                    seen[setting]["goal"].append(goal_seen)
                 if ex.done:
                     break
                 obs, *_ = env.step(ex.act())
     env.close()
     summary = {"task": task, "layouts": layouts, "steps": steps, "size": size, "per_setting": {}}
     for s in SETTINGS:
-        ious = []
-        for (layout, k, setting), m in masks.items():
-            if setting == s and (layout, k, "fixed") in masks:
-                f = masks[layout, k, "fixed"]
-                ious.append(float((m & f).sum() / (m | f).sum().clamp(min=1)))
-        summary["per_setting"][s] = {"iou_with_fixed": float(np.mean(ious)) if ious else None,
+        summary["per_setting"][s] = {"iou_with_fixed": float(np.mean(ious[s])) if ious[s] else None,
                                      "object_seen": float(np.mean(seen[s]["object"])), "goal_seen": float(np.mean(seen[s]["goal"])),
                                      "samples": len(seen[s]["object"])}
     grid = Image.new("RGB", (len(SETTINGS) * size, len(steps) * size), (255, 255, 255))

@@ -316,16 +316,17 @@ def test_keypoint_probe_zeroes_only_kyc_rays(bench_dataset_root, tmp_path, one_t
 def test_metaworld_views_visibility_is_a_depth_test():
     """A camera at the origin looking down +z at a wall 1 m away: a point on the wall is seen, one behind it, behind
     the camera or outside the image is not; and the tool refuses bad arguments by name."""
-    import numpy as np
+    import torch
 
     from study.diagnosis.metaworld_views import parse_args, visible
 
-    K, T, depth = np.array([[50.0, 0, 32], [0, 50.0, 32], [0, 0, 1]]), np.eye(4), np.full((64, 64), 1.0)
-    assert visible(np.array([0.1, 0.0, 1.0]), depth, K, T)
-    assert not visible(np.array([0.1, 0.0, 1.5]), depth, K, T)  # hidden by the wall
-    assert not visible(np.array([0.0, 0.0, -1.0]), depth, K, T)  # behind the camera
-    assert not visible(np.array([2.0, 0.0, 1.0]), depth, K, T)  # outside the image
-    assert not visible(np.array([0.1, 0.0, 1.0]), np.zeros((64, 64)), K, T)  # no measurement there
+    K, T, depth = torch.tensor([[[50.0, 0, 32], [0, 50.0, 32], [0, 0, 1]]]), torch.eye(4)[None], torch.full((1, 64, 64), 1.0)
+    points = torch.tensor([[0.1, 0.0, 1.0], [0.1, 0.0, 1.5], [0.0, 0.0, -1.0], [2.0, 0.0, 1.0]])
+    # on the wall; hidden by the wall; behind the camera; outside the image
+    assert visible(points, depth, K, T).tolist() == [[True, False, False, False]]
+    assert visible(points[:1], torch.zeros(1, 64, 64), K, T).tolist() == [[False]]  # no measurement there
+    two = visible(points[:2], torch.stack([depth[0], torch.full((64, 64), 2.0)]), K.expand(2, 3, 3), T.expand(2, 4, 4))
+    assert two.tolist() == [[True, False], [True, True]]  # a second camera whose wall is behind both points
     assert parse_args(["steps=40,10,10"])["steps"] == [10, 40]
     with pytest.raises(ValueError, match="task must be one of"):
         parse_args(["task=fly-v3"])
