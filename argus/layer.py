@@ -123,8 +123,11 @@ class ARGUS(nn.Module):
         align_mode: ``pair`` (equation 1), ``umeyama``, ``known_poses``, ``depth_consistency`` or ``per_view_consistency``
             (:func:`argus.align.align_to_world`).
         conf_percentile, conf_threshold, workspace: filters, see :func:`align_to_world`.
-        radius, radius_world, temperature, background, background_weight: renderer settings,
+        radius, radius_world, max_radius, temperature, background, background_weight: renderer settings,
             see :func:`argus.render.splat`.
+        fill_gaps: grow each point's footprint to meet its neighbours in its source image (``splat``'s
+            ``grid``): no holes where the canonical camera sees a surface closer or more frontally than
+            the input cameras did.
         feature_encoder: optional per-view encoder trained end to end through the renderer.
     """
 
@@ -142,6 +145,8 @@ class ARGUS(nn.Module):
         background: float | tuple[float, float, float] = 0.0,
         background_weight: float = 1e-2,
         feature_encoder: nn.Module | None = None,
+        fill_gaps: bool = False,
+        max_radius: float = 4.0,
     ) -> None:
         super().__init__()
         if not isinstance(reconstruction, Reconstruction):
@@ -160,7 +165,9 @@ class ARGUS(nn.Module):
             if workspace.shape != (2, 3) or bool((workspace[0] > workspace[1]).any()):
                 raise ValueError(f"workspace must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with min <= max; got {workspace.tolist()}")
         self.register_buffer("workspace", workspace, persistent=False)
-        self.render_kwargs = dict(radius=radius, radius_world=radius_world, temperature=temperature, background_weight=background_weight)
+        self.render_kwargs = dict(radius=radius, radius_world=radius_world, max_radius=max_radius, temperature=temperature,
+                                  background_weight=background_weight)
+        self.fill_gaps = bool(fill_gaps)
         self.register_buffer("background", torch.as_tensor(background, dtype=torch.float32).expand(3).clone(), persistent=False)
         self.feature_encoder = feature_encoder
 
@@ -214,7 +221,8 @@ class ARGUS(nn.Module):
             bg = self.background if cloud.features is None else F.pad(self.background, (0, cloud.features.shape[-1]))
             rendered, alpha, zbuf = splat(
                 cloud.points, feats.to(cloud.points.dtype), K.to(cloud.points), T.to(cloud.points), self.canonical.image_size,
-                valid=cloud.mask, background=bg, orthographic=self.canonical.orthographic, **self.render_kwargs,
+                valid=cloud.mask, background=bg, orthographic=self.canonical.orthographic,
+                grid=cloud.grid if self.fill_gaps else None, **self.render_kwargs,
             )
         return ARGUSOutput(
             image=rendered[:, :3], mask=alpha, depth=zbuf, points=cloud.points, point_mask=cloud.mask,

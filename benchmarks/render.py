@@ -106,6 +106,9 @@ def bench(args: dict) -> None:
             "hard z-buffer (1 px, scatter-min)": lambda: hard_zbuffer(points, K, T, CANON_SIZE, valid=valid),
             "splat, default footprint": lambda: splat(points, colors, K, T, CANON_SIZE, valid=valid),
             "splat, default footprint, fwd+bwd": lambda: _fwd_bwd(points, colors, K, T, valid),
+            # fill_gaps: footprints grown to meet their source-image neighbours (up to 2 px): the cost of the option.
+            "splat, grid footprints (<= 2 px)": lambda: splat(points, colors, K, T, CANON_SIZE, valid=valid, grid=(V, h, w),
+                                                               max_radius=2.0),
         }
         p3d = pytorch3d_points(points[valid].view(1, -1, 3), colors[valid].view(1, -1, 3), cam, dev)
         if p3d is not None:

@@ -11,9 +11,9 @@ from torch import Tensor
 
 from argus.checks import check_finite, check_image_size, check_intrinsics, check_rigid, check_same_device, check_shape
 from argus.render.composite import soft_zbuffer
-from argus.render.rasterize import Fragments, hard_zbuffer, project_to_camera, rasterize_points
+from argus.render.rasterize import Fragments, grid_footprint, hard_zbuffer, project_to_camera, rasterize_points
 
-__all__ = ["splat", "Fragments", "rasterize_points", "soft_zbuffer", "hard_zbuffer", "project_to_camera"]
+__all__ = ["splat", "Fragments", "grid_footprint", "rasterize_points", "soft_zbuffer", "hard_zbuffer", "project_to_camera"]
 
 #: Default footprint radius in pixels. A cloud with one point per pixel (any sub-pixel offset)
 #: has a point within 0.5 px of every pixel centre along each axis, so 0.75 px leaves no holes;
@@ -37,6 +37,7 @@ def splat(
     background: Tensor | float = 0.0,
     background_weight: float = 1e-2,
     orthographic: bool = False,
+    grid: tuple[int, int, int] | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Render a point cloud with features from a camera, differentiably.
 
@@ -56,6 +57,10 @@ def splat(
         background: scalar or ``[C]`` feature where nothing is drawn.
         background_weight: weight of the background in the blend.
         orthographic: projection model.
+        grid: ``(V, h, w)`` when the points were unprojected from ``V`` images of ``h x w`` (in order,
+            ``N = V h w``): each footprint then also grows, up to ``max_radius``, to meet its same-surface
+            neighbours in its source image (:func:`~argus.render.rasterize.grid_footprint`), so surfaces the
+            sources saw magnified or foreshortened render without a lattice of holes.
     Returns:
         features ``[B, C, H, W]``, alpha ``[B, 1, H, W]`` in [0, 1), depth ``[B, 1, H, W]`` (0 = empty).
     """
@@ -99,6 +104,9 @@ def splat(
         if not 0 < radius <= max_radius:
             raise ValueError(f"radius must be in (0, {max_radius}] pixels; got {radius}")
         r = radius
+    if grid is not None:
+        r = torch.maximum(grid_footprint(uv, points, valid, grid), torch.as_tensor(r, dtype=uv.dtype, device=uv.device))
+        r = r.clamp(max=max_radius)
     frags = rasterize_points(uv, z, valid, (H, W), r)
     if point_weight is not None:
         frags.weight = frags.weight * point_weight.reshape(-1)[frags.point].to(frags.weight)

@@ -10,11 +10,12 @@ import math
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from argus.geometry import invert_rigid, project_points, transform_points
 
-__all__ = ["Fragments", "project_to_camera", "rasterize_points", "hard_zbuffer"]
+__all__ = ["Fragments", "project_to_camera", "grid_footprint", "rasterize_points", "hard_zbuffer"]
 
 
 @dataclass
@@ -39,6 +40,59 @@ class Fragments:
 def project_to_camera(points: Tensor, K: Tensor, T_world_cam: Tensor, orthographic: bool = False) -> tuple[Tensor, Tensor]:
     """World ``points [B, N, 3]`` to pixels ``uv [B, N, 2]`` and depth ``z [B, N]``."""
     return project_points(transform_points(invert_rigid(T_world_cam), points), K, orthographic=orthographic)
+
+
+def grid_footprint(uv: Tensor, points: Tensor, valid: Tensor, grid: tuple[int, int, int], scale: float = 0.6,
+                   edge_ratio: float = 4.0) -> Tensor:
+    """The footprint radius that closes the gaps between a point and its source-image neighbours.
+
+    Points unprojected from ``V`` images of ``h x w`` pixels (``N = V h w``, row-major per view) sample each
+    surface once per source pixel. Seen from another camera, a surface the source saw at a grazing angle or
+    from farther away is magnified: its samples land more than a pixel apart and a fixed footprint leaves a
+    lattice of holes. Each point's radius here is ``scale`` times the largest target-image distance
+    (L-inf, pixels) to its four grid neighbours on the same surface, so neighbouring footprints meet:
+    with ``scale`` = 0.6, even the pixel midway between four neighbours gets alpha > 0.5 from the kernel's
+    tails, and the footprints overlap no more than that (more blurs the texture where nothing was missing).
+    A neighbour counts as the same surface when its 3D distance is at most ``edge_ratio`` times that of
+    the point's nearest valid neighbour: a surface foreshortened up to ``acos(1 / edge_ratio)`` (75 degrees)
+    stays one surface, while a depth edge (a jump of several sample spacings) does not grow the
+    foreground's footprint over the background. Points without such a neighbour get 0.
+
+    Args:
+        uv: ``[B, N, 2]`` target-image pixel coordinates of the points.
+        points: ``[B, N, 3]`` their 3D positions (any frame).
+        valid: ``[B, N]`` bool; invalid points neither get nor lend a footprint.
+        grid: ``(V, h, w)`` with ``V * h * w == N``.
+        scale: radius per unit of neighbour spacing.
+        edge_ratio: same-surface threshold, > 1.
+    Returns:
+        ``[B, N]`` radii in pixels (differentiable in ``uv``).
+    """
+    B, N, _ = uv.shape
+    V, h, w = (int(g) for g in grid)
+    if V * h * w != N:
+        raise ValueError(f"grid must be (V, h, w) with V * h * w = N = {N}; got {tuple(grid)}")
+    if not edge_ratio > 1:
+        raise ValueError(f"edge_ratio must be > 1; got {edge_ratio}")
+    g = lambda x: x.reshape(B * V, h, w, -1)  # noqa: E731
+    uv_g, p_g, ok_g = g(uv), g(points), g(valid)[..., 0]
+    # Pairs along each grid axis: (right neighbour, down neighbour); each pair lends to both of its points.
+    du = [(uv_g[:, :, 1:] - uv_g[:, :, :-1]).abs().amax(-1), (uv_g[:, 1:] - uv_g[:, :-1]).abs().amax(-1)]
+    d3 = [(p_g[:, :, 1:] - p_g[:, :, :-1]).norm(dim=-1), (p_g[:, 1:] - p_g[:, :-1]).norm(dim=-1)]
+    pv = [ok_g[:, :, 1:] & ok_g[:, :, :-1], ok_g[:, 1:] & ok_g[:, :-1]]
+
+    def four(x: list[Tensor], fill: float) -> Tensor:
+        # [B*V, h, w, 4]: the pair quantity towards the right, left, down and up neighbour of each point.
+        r, d = x
+        return torch.stack([F.pad(r, (0, 1), value=fill), F.pad(r, (1, 0), value=fill),
+                            F.pad(d, (0, 0, 0, 1), value=fill), F.pad(d, (0, 0, 1, 0), value=fill)], -1)
+
+    inf = float("inf")
+    ok4 = four([x.to(uv.dtype) for x in pv], 0.0) > 0
+    d34 = torch.where(ok4, four([d.detach() for d in d3], inf), inf)
+    same = ok4 & (d34 <= edge_ratio * d34.amin(-1, keepdim=True))
+    spacing = torch.where(same, four(du, 0.0), torch.zeros_like(d34)).amax(-1)
+    return (scale * spacing).reshape(B, N)
 
 
 def rasterize_points(

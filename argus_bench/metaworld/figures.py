@@ -93,13 +93,15 @@ def region_views(env: MetaWorldEnv, seed: int = 0, layout: int = 3, steps: int =
     return grid
 
 
-def canonical_layer(task: str, image_size: int = 96):
-    """ARGUS with sensor depth and the ``canonical=fit`` camera of ``configs/dataset/metaworld.yaml`` for ``task``."""
+def canonical_layer(task: str, image_size: int = 96, fill_gaps: bool = False):
+    """ARGUS with sensor depth and the ``canonical=fit`` camera of ``configs/dataset/metaworld.yaml`` for ``task``
+    (``fill_gaps``: the layer's option of that name, footprints up to 2 px as in ``configs/row/dp_argus_fill.yaml``)."""
     from argus import ARGUS, CanonicalCamera
     from argus.reconstruction import DepthReconstruction
 
     cam = CanonicalCamera.fit(WORKING_BOXES[task], CANONICAL_DIRECTION, (image_size, image_size), fov_deg=45.0, margin=0.03)
-    return ARGUS(DepthReconstruction(), cam, align_mode="pair", workspace=workspace_box(task), radius_world=0.012)
+    return ARGUS(DepthReconstruction(), cam, align_mode="pair", workspace=workspace_box(task), radius_world=0.012,
+                 fill_gaps=fill_gaps, max_radius=2.0 if fill_gaps else 4.0)
 
 
 def observation_tensors(obs: dict, cams: Sequence[str] = ("cam0", "cam1")) -> tuple[torch.Tensor, ...]:

@@ -1,6 +1,6 @@
 """Meta-World diagnosis: what each region's cameras show of the task, where DP + ARGUS falls short.
 
-    python -m study mw-views [task=peg-insert-side-v3] [layouts=5] [steps=10,40,70] [size=64] \\
+    python -m study mw-views [task=peg-insert-side-v3] [layouts=5] [steps=10,40,70] [size=64] [fill_gaps=false] \\
         [out=results/diagnosis/metaworld/<task>]
 
 For ``layouts`` evaluation layouts, the scripted expert is run ``steps`` actions in with the cameras of the
@@ -13,6 +13,8 @@ differ). At each step it measures, per camera setting:
 - ``object_seen`` / ``goal_seen``: the fraction of (layout, step) samples where the task's object / goal point is
   visible (a depth test: the rendered depth at its pixel at most 4 cm nearer than its own) in at least one of the two
   cameras: what the arm, the object or the fixtures hide.
+
+``fill_gaps=true`` renders with the layer's ``fill_gaps`` footprints (:func:`argus.render.grid_footprint`).
 
 Writes ``<out>/summary.json`` and ``<out>/canonical.png`` (rows: layout 0 at each step; columns: fixed, (a)-(e)).
 """
@@ -28,7 +30,7 @@ import numpy as np
 import torch
 from PIL import Image
 
-from argus.cli import parse_kv, run_tool, to_int, to_list
+from argus.cli import parse_kv, run_tool, to_bool, to_int, to_list
 from argus.geometry import invert_rigid, project_points, transform_points
 from argus.io import atomic_write_text
 
@@ -54,11 +56,11 @@ def visible(points: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_
 
 
 @torch.no_grad()
-def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, Image.Image]:
+def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool = False) -> tuple[dict, Image.Image]:
     from argus_bench.metaworld.env import MetaWorldEnv
     from argus_bench.metaworld.figures import canonical_layer, observation_tensors
 
-    env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size)
+    env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size, fill_gaps=fill_gaps)
     fixed_masks: dict[tuple[int, int], torch.Tensor] = {}
     ious: dict[str, list[float]] = {s: [] for s in SETTINGS}
     seen = {s: {"object": [], "goal": []} for s in SETTINGS}
@@ -88,7 +90,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, 
                     break
                 obs, *_ = env.step(ex.act())
     env.close()
-    summary = {"task": task, "layouts": layouts, "steps": steps, "size": size, "per_setting": {}}
+    summary = {"task": task, "layouts": layouts, "steps": steps, "size": size, "fill_gaps": fill_gaps, "per_setting": {}}
     for s in SETTINGS:
         summary["per_setting"][s] = {"iou_with_fixed": float(np.mean(ious[s])) if ious[s] else None,
                                      "object_seen": float(np.mean(seen[s]["object"])), "goal_seen": float(np.mean(seen[s]["goal"])),
@@ -102,7 +104,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int) -> tuple[dict, 
 
 
 def parse_args(argv: Sequence[str]) -> dict:
-    a = parse_kv(argv, {"task": "peg-insert-side-v3", "layouts": "5", "steps": "10,40,70", "size": "64", "out": ""})
+    a = parse_kv(argv, {"task": "peg-insert-side-v3", "layouts": "5", "steps": "10,40,70", "size": "64", "fill_gaps": "false",
+                        "out": ""})
     from argus_bench.metaworld.tasks import TASKS
 
     if a["task"] not in TASKS:
@@ -113,12 +116,12 @@ def parse_args(argv: Sequence[str]) -> dict:
     if not steps:
         raise ValueError("steps must list at least one expert step (e.g. 10,40,70); got none")
     return {"task": a["task"], "layouts": to_int("layouts", a["layouts"], 1), "steps": steps, "size": to_int("size", a["size"], 16),
-            "out": a["out"] or f"results/diagnosis/metaworld/{a['task']}"}
+            "fill_gaps": to_bool("fill_gaps", a["fill_gaps"]), "out": a["out"] or f"results/diagnosis/metaworld/{a['task']}"}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict) -> None:
-        summary, grid = _views(a["task"], a["layouts"], a["steps"], a["size"])
+        summary, grid = _views(a["task"], a["layouts"], a["steps"], a["size"], a["fill_gaps"])
         out = Path(a["out"])
         out.mkdir(parents=True, exist_ok=True)
         text = json.dumps(summary, indent=1)

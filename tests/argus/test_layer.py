@@ -53,6 +53,25 @@ def test_canonical_render_matches_the_analytic_view(views, rec, mode):
     torch.testing.assert_close(out.cloud.scale, torch.tensor([1.0 / rec.scale]), rtol=1e-5, atol=0)
 
 
+def test_fill_gaps_closes_the_holes_of_coarse_input_views():
+    # Input views coarser than the canonical view (48 x 36 -> 64 x 64): the surfaces are magnified and the
+    # default footprint leaves holes; fill_gaps' footprints cover every observable pixel, and the image over
+    # all of them (holes count as background) is closer to the analytic view.
+    scene, h, w = TabletopScene(), 36, 48
+    K = intrinsics_from_fov(55.0, (h, w)).expand(1, 2, 3, 3).contiguous()
+    T = torch.stack([orbit_camera(-150, 45, 1.0), orbit_camera(-30, 40, 1.1)])[None]
+    rgb, depth = scene.render(K[0], T[0], (h, w))
+    cam = argus.CanonicalCamera.look_at((0.0, -0.9, 0.8), (0.0, 0.0, 0.05), fov_deg=50.0, image_size=CANON)
+    gt_rgb, observable = canonical_ground_truth(scene, cam.K, cam.T_world_cam, CANON, K[0], T[0], depth)
+    res = {}
+    for fill in (False, True):
+        out = argus.ARGUS(DepthReconstruction(), cam, fill_gaps=fill, max_radius=2.0)(rgb[None], K, T, depth=depth[None])
+        err = (out.image[0] - gt_rgb).square().mean(0)[observable].mean()
+        res[fill] = (psnr_coverage(out.image[0], out.mask[0], gt_rgb, observable)[1], float(-10 * torch.log10(err)))
+    assert res[False][0] < 0.98 and res[True][0] > 0.995, res
+    assert res[True][1] > res[False][1] + 0.5, res
+
+
 def test_emulated_and_metric_paths_agree(views):
     args = (views["rgb"][None], views["K"], views["T"])
     ref = argus.ARGUS(DepthReconstruction(), views["cam"])(*args, depth=views["depth"][None])

@@ -7,7 +7,7 @@ import torch
 
 from argus.camera import CanonicalCamera
 from argus.geometry import look_at, make_pose, unproject_depth, transform_points
-from argus.render import hard_zbuffer, splat
+from argus.render import grid_footprint, hard_zbuffer, splat
 
 K = torch.tensor([[40.0, 0, 16], [0, 40.0, 12], [0, 0, 1]])
 EYE = torch.eye(4)
@@ -160,6 +160,61 @@ def test_gradcheck_positions_with_a_metric_footprint():
 def test_metric_footprint_on_an_empty_cloud():
     img, alpha, _ = splat(torch.zeros(1, 0, 3), torch.zeros(1, 0, 3), K[None], EYE[None], (24, 32), radius_world=0.01)
     assert float(alpha.max()) == 0.0
+
+
+def _sparse_plane(spacing_px: float = 3.0, n: int = 8, depth: float = 1.0):
+    """An n x n grid of points on a fronto-parallel plane, ``spacing_px`` pixels of K apart: a surface a
+    source camera sampled more coarsely than the target camera sees it (magnified)."""
+    ys, xs = torch.meshgrid(torch.arange(n, dtype=torch.float64), torch.arange(n, dtype=torch.float64), indexing="ij")
+    step = spacing_px * depth / 40.0
+    pts = torch.stack([(xs - (n - 1) / 2) * step, (ys - (n - 1) / 2) * step, torch.full_like(xs, depth)], -1)
+    return pts.reshape(1, -1, 3)
+
+
+def test_grid_footprint_closes_the_holes_of_a_magnified_surface():
+    # Samples 3 px apart: the 0.75 px default leaves a lattice of holes; grid footprints meet (radius 0.6 x 3).
+    pts = _sparse_plane()
+    feat = torch.ones(1, pts.shape[1], 3, dtype=pts.dtype)
+    inner = (slice(None), 0, slice(4, 20), slice(8, 24))  # the plane spans 24 x 24 px about the principal point
+    _, alpha, _ = splat(pts, feat, K[None].double(), EYE[None].double(), (24, 32))
+    assert float(alpha[inner].min()) == 0.0
+    _, alpha, depth = splat(pts, feat, K[None].double(), EYE[None].double(), (24, 32), grid=(1, 8, 8))
+    assert float(alpha[inner].min()) > 0.9
+    torch.testing.assert_close(depth[inner], torch.ones_like(depth[inner]), atol=1e-9, rtol=0)
+    uv = pts[..., :2] / pts[..., 2:] * 40.0
+    r = grid_footprint(uv, pts, torch.ones(1, 64, dtype=torch.bool), (1, 8, 8))
+    torch.testing.assert_close(r, torch.full_like(r, 1.8))
+
+
+def test_grid_footprint_does_not_grow_across_a_depth_edge():
+    # The right half of the grid 0.5 m behind: the front edge column keeps its own surface's spacing,
+    # it does not reach over the jump to the back surface.
+    pts = _sparse_plane().reshape(1, 8, 8, 3)
+    pts[:, :, 4:, 2] = 1.5
+    pts = pts.reshape(1, -1, 3)
+    uv = pts[..., :2] / pts[..., 2:] * 40.0
+    valid = torch.ones(1, 64, dtype=torch.bool)
+    r = grid_footprint(uv, pts, valid, (1, 8, 8)).reshape(8, 8)
+    torch.testing.assert_close(r[:, 3], torch.full_like(r[:, 3], 1.8))  # front edge: 3 px spacing
+    torch.testing.assert_close(r[:, 4], torch.full_like(r[:, 4], 1.2))  # back edge: 2 px spacing at 1.5 m
+    # Invalid points neither get nor lend a footprint; an isolated point gets 0 (splat keeps its base radius).
+    valid = valid.reshape(8, 8).clone()
+    valid[0, 1] = valid[1, 0] = False
+    r = grid_footprint(uv, pts, valid.reshape(1, -1), (1, 8, 8)).reshape(8, 8)
+    assert float(r[0, 0]) == 0.0 and float(r[0, 1]) == 0.0
+    with pytest.raises(ValueError, match="grid"):
+        grid_footprint(uv, pts, valid.reshape(1, -1), (1, 8, 7))
+
+
+def test_gradcheck_positions_with_grid_footprints():
+    pts = (_sparse_plane(2.0, n=3) + torch.randn(1, 9, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(0)) * 0.005)
+    feat = torch.rand(1, 9, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+    Kd = torch.tensor([[40.0, 0, 4], [0, 40.0, 4], [0, 0, 1]], dtype=torch.float64)[None]
+
+    def f(p):
+        return splat(p, feat, Kd, EYE[None].double(), (8, 8), grid=(1, 3, 3), temperature=0.05)
+
+    assert torch.autograd.gradcheck(f, (pts.requires_grad_(),), eps=1e-6, atol=1e-5)
 
 
 def test_gradcheck_camera():

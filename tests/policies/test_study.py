@@ -25,6 +25,7 @@ OLD_ROWS = {
     "dp_kyc_zero_stem_absolute": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra", "policy.action_mode=absolute"),
     "dp_argus_erase": ("policy=dp", "preprocess=argus", "policy.augment_erase=0.5"),  # new in issue 23
     "dp_argus_obs2": ("policy=dp", "preprocess=argus", "policy.n_obs_steps=2"),  # new in issue 23
+    "dp_argus_fill": ("policy=dp", "preprocess=argus", "+preprocess.layer.fill_gaps=true", "+preprocess.layer.max_radius=2.0"),
     "dp_kyc_faithful": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized"),  # issue 23
     "dp_kyc_ray_scaled": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized",  # issue 23
                           "preprocess.ray_scale=0.1"),
@@ -328,6 +329,9 @@ def test_metaworld_views_visibility_is_a_depth_test():
     two = visible(points[:2], torch.stack([depth[0], torch.full((64, 64), 2.0)]), K.expand(2, 3, 3), T.expand(2, 4, 4))
     assert two.tolist() == [[True, False], [True, True]]  # a second camera whose wall is behind both points
     assert parse_args(["steps=40,10,10"])["steps"] == [10, 40]
+    assert parse_args([])["fill_gaps"] is False and parse_args(["fill_gaps=true"])["fill_gaps"] is True
+    with pytest.raises(ValueError, match="fill_gaps"):
+        parse_args(["fill_gaps=maybe"])
     with pytest.raises(ValueError, match="task must be one of"):
         parse_args(["task=fly-v3"])
     with pytest.raises(ValueError, match="steps must"):
