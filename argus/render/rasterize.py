@@ -50,7 +50,7 @@ def grid_footprint(uv: Tensor, points: Tensor, valid: Tensor, grid: tuple[int, i
     surface once per source pixel. Seen from another camera, a surface the source saw at a grazing angle or
     from farther away is magnified: its samples land more than a pixel apart and a fixed footprint leaves a
     lattice of holes. Each point's radius here is ``scale`` times the largest target-image distance
-    (L-inf, pixels) to its four grid neighbours on the same surface, so neighbouring footprints meet:
+    (L-inf, pixels) to its eight grid neighbours on the same surface, so neighbouring footprints meet:
     with ``scale`` = 0.6, even the pixel midway between four neighbours gets alpha > 0.5 from the kernel's
     tails, and the footprints overlap no more than that (more blurs the texture where nothing was missing).
     A neighbour counts as the same surface when its 3D distance is at most ``edge_ratio`` times that of
@@ -75,23 +75,22 @@ def grid_footprint(uv: Tensor, points: Tensor, valid: Tensor, grid: tuple[int, i
     if not edge_ratio > 1:
         raise ValueError(f"edge_ratio must be > 1; got {edge_ratio}")
     g = lambda x: x.reshape(B * V, h, w, -1)  # noqa: E731
-    uv_g, p_g, ok_g = g(uv), g(points), g(valid)[..., 0]
-    # Pairs along each grid axis: (right neighbour, down neighbour); each pair lends to both of its points.
-    du = [(uv_g[:, :, 1:] - uv_g[:, :, :-1]).abs().amax(-1), (uv_g[:, 1:] - uv_g[:, :-1]).abs().amax(-1)]
-    d3 = [(p_g[:, :, 1:] - p_g[:, :, :-1]).norm(dim=-1), (p_g[:, 1:] - p_g[:, :-1]).norm(dim=-1)]
-    pv = [ok_g[:, :, 1:] & ok_g[:, :, :-1], ok_g[:, 1:] & ok_g[:, :-1]]
-
-    def four(x: list[Tensor], fill: float) -> Tensor:
-        # [B*V, h, w, 4]: the pair quantity towards the right, left, down and up neighbour of each point.
-        r, d = x
-        return torch.stack([F.pad(r, (0, 1), value=fill), F.pad(r, (1, 0), value=fill),
-                            F.pad(d, (0, 0, 0, 1), value=fill), F.pad(d, (0, 0, 1, 0), value=fill)], -1)
-
-    inf = float("inf")
-    ok4 = four([x.to(uv.dtype) for x in pv], 0.0) > 0
-    d34 = torch.where(ok4, four([d.detach() for d in d3], inf), inf)
-    same = ok4 & (d34 <= edge_ratio * d34.amin(-1, keepdim=True))
-    spacing = torch.where(same, four(du, 0.0), torch.zeros_like(d34)).amax(-1)
+    uv_g, p_g, ok_g = g(uv), g(points.detach()), g(valid.to(uv.dtype))
+    # The 8-neighbourhood as four pair offsets (right, down, down-right, down-left), each pair lending to both of
+    # its points. The diagonals matter: in a lattice the target sees rotated or sheared, the widest gap is the
+    # cell's centre, half a diagonal from its corners, farther (in L-inf) than half an axis step.
+    per_point: list[tuple[Tensor, Tensor, Tensor]] = []  # (spacing, 3D distance, pair valid), [B*V, h, w] each
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = (slice(None), slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
+        b = (slice(None), slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
+        q = ((uv_g[b] - uv_g[a]).abs().amax(-1), (p_g[b] - p_g[a]).norm(dim=-1), ok_g[b][..., 0] * ok_g[a][..., 0])
+        for pad in ((max(0, -dx), max(0, dx), 0, dy), (max(0, dx), max(0, -dx), dy, 0)):  # at a's places, at b's
+            per_point.append(tuple(F.pad(x, pad) for x in q))
+    spacing, dist, ok = (torch.stack(x, -1) for x in zip(*per_point))  # [B*V, h, w, 8]
+    ok = ok > 0
+    dist = torch.where(ok, dist, float("inf"))
+    same = ok & (dist <= edge_ratio * dist.amin(-1, keepdim=True))
+    spacing = torch.where(same, spacing, torch.zeros_like(spacing)).amax(-1)
     return (scale * spacing).reshape(B, N)
 
 

@@ -186,6 +186,16 @@ def test_grid_footprint_closes_the_holes_of_a_magnified_surface():
     torch.testing.assert_close(r, torch.full_like(r, 1.8))
 
 
+def test_grid_footprint_covers_the_cell_centres_of_a_rotated_lattice():
+    # The samples' lattice turned 45 degrees in the target: the widest gap is each cell's centre, reached
+    # through the diagonal neighbours (axis neighbours alone leave a hole there).
+    pts = _sparse_plane(3.0, n=8)
+    c, s_ = math.cos(math.pi / 4), math.sin(math.pi / 4)
+    pts[..., :2] = pts[..., :2] @ torch.tensor([[c, s_], [-s_, c]], dtype=pts.dtype)
+    _, alpha, _ = splat(pts, torch.ones(1, 64, 3, dtype=pts.dtype), K[None].double(), EYE[None].double(), (24, 32), grid=(1, 8, 8))
+    assert float(alpha[0, 0, 6:18, 10:22].min()) > 0.5
+
+
 def test_grid_footprint_does_not_grow_across_a_depth_edge():
     # The right half of the grid 0.5 m behind: the front edge column keeps its own surface's spacing,
     # it does not reach over the jump to the back surface.
@@ -199,7 +209,7 @@ def test_grid_footprint_does_not_grow_across_a_depth_edge():
     torch.testing.assert_close(r[:, 4], torch.full_like(r[:, 4], 1.2))  # back edge: 2 px spacing at 1.5 m
     # Invalid points neither get nor lend a footprint; an isolated point gets 0 (splat keeps its base radius).
     valid = valid.reshape(8, 8).clone()
-    valid[0, 1] = valid[1, 0] = False
+    valid[0, 1] = valid[1, 0] = valid[1, 1] = False  # the corner's three neighbours
     r = grid_footprint(uv, pts, valid.reshape(1, -1), (1, 8, 8)).reshape(8, 8)
     assert float(r[0, 0]) == 0.0 and float(r[0, 1]) == 0.0
     with pytest.raises(ValueError, match="grid"):
