@@ -21,4 +21,4 @@ row:                            # read by study/ (grid and tables), not by train
   label: "DP + ARGUS, gap-filling footprints"
   order: 11
   head: dp                      # recipe: experiment=<experiment> (cpu)
-  default: false                # Meta-World takes it after pick-place-v3's validation layouts (issue 22's one recipe)
+  default: false                # Meta-World: 70% against dp_argus' 74% on pick-place-v3's validation layouts: not in its recipe
