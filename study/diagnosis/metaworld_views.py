@@ -12,7 +12,9 @@ differ). At each step it measures, per camera setting:
   meets;
 - ``object_seen`` / ``goal_seen``: the fraction of (layout, step) samples where the task's object / goal point is
   visible (a depth test: the rendered depth at its pixel at most 4 cm nearer than its own) in at least one of the two
-  cameras: what the arm, the object or the fixtures hide.
+  cameras: what the arm, the object or the fixtures hide;
+- ``object_canonical``: the same depth test in the canonical view (its camera, its rendered depth): whether the
+  object survives the re-rendering, where the canonical camera's own line of sight (the wall, the arm) can hide it.
 
 ``fill_gaps=true`` renders with the layer's ``fill_gaps`` footprints (:func:`argus.render.grid_footprint`).
 
@@ -63,7 +65,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
     env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size, fill_gaps=fill_gaps)
     fixed_masks: dict[tuple[int, int], torch.Tensor] = {}
     ious: dict[str, list[float]] = {s: [] for s in SETTINGS}
-    seen = {s: {"object": [], "goal": []} for s in SETTINGS}
+    seen = {s: {"object": [], "goal": [], "canonical": []} for s in SETTINGS}
     pictures: dict[tuple[int, str], np.ndarray] = {}
     for layout in range(layouts):
         for j, setting in enumerate(SETTINGS):
@@ -86,6 +88,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
                     object_seen, goal_seen = visible(points, depth[0], K[0], T[0]).any(0).tolist()  # in either camera
                     seen[setting]["object"].append(object_seen)
                     seen[setting]["goal"].append(goal_seen)
+                    K_c, T_c = layer.canonical.batch(1)
+                    seen[setting]["canonical"].append(bool(visible(points[:1], out.depth[0], K_c, T_c)[0, 0]))
                 if ex.done:
                     break
                 obs, *_ = env.step(ex.act())
@@ -94,6 +98,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
     for s in SETTINGS:
         summary["per_setting"][s] = {"iou_with_fixed": float(np.mean(ious[s])) if ious[s] else None,
                                      "object_seen": float(np.mean(seen[s]["object"])), "goal_seen": float(np.mean(seen[s]["goal"])),
+                                     "object_canonical": float(np.mean(seen[s]["canonical"])),
                                      "samples": len(seen[s]["object"])}
     grid = Image.new("RGB", (len(SETTINGS) * size, len(steps) * size), (255, 255, 255))
     for i, k in enumerate(steps):
