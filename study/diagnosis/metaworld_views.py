@@ -63,6 +63,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
     from argus_bench.metaworld.figures import canonical_layer, observation_tensors
 
     env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size, fill_gaps=fill_gaps)
+    K_c, T_c = layer.canonical.batch(1)  # the canonical camera is fixed: one K and pose for every sample
     fixed_masks: dict[tuple[int, int], torch.Tensor] = {}
     ious: dict[str, list[float]] = {s: [] for s in SETTINGS}
     seen = {s: {"object": [], "goal": [], "canonical": []} for s in SETTINGS}
@@ -88,7 +89,6 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
                     object_seen, goal_seen = visible(points, depth[0], K[0], T[0]).any(0).tolist()  # in either camera
                     seen[setting]["object"].append(object_seen)
                     seen[setting]["goal"].append(goal_seen)
-                    K_c, T_c = layer.canonical.batch(1)
                     seen[setting]["canonical"].append(bool(visible(points[:1], out.depth[0], K_c, T_c)[0, 0]))
                 if ex.done:
                     break
