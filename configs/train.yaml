@@ -38,6 +38,7 @@ final_eval:                     # after the last step: eval.py on last.pt (EMA),
   seed: 0                       # 0 = the reported layouts; 1 = validation
   publish: false                # also write <paths.results_dir>/<task>/<regime>/<method>/seed<S>.json (the study's cell)
   results_file: null            # or write it here
+  lock: null                    # a file: evaluations holding it take turns (python -m study run passes one)
 
 optim:
   lr: 1.0e-4

@@ -9,7 +9,9 @@ videos (input views, and the canonical view for ``preprocess=argus``).
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -281,6 +283,35 @@ def benchmark_dims(task: str) -> tuple[int, int]:
     return len(STATE_NAMES), len(ACTION_NAMES)
 
 
+@contextmanager
+def exclusive(lock: str | Path | None) -> Iterator[None]:
+    """Hold an exclusive lock on the file ``lock`` (created if missing; ``None``: no lock) for the block.
+
+    Final evaluations of cells trained side by side take turns through it: one Meta-World evaluation (60
+    environments) takes most of a small machine's memory, and two at once stalled it (``docs/metaworld.md``).
+    The kernel releases the lock when its holder exits, so a crashed evaluation never blocks the next.
+    """
+    if lock is None:
+        yield
+        return
+    import fcntl
+
+    path = Path(lock)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        t0 = time.perf_counter()
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log.info("waiting for %s (another final evaluation holds it)", path)
+            fcntl.flock(f, fcntl.LOCK_EX)
+            log.info("got %s after %.1f min", path, (time.perf_counter() - t0) / 60)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
     """``final_eval`` of a training run: ``eval.py checkpoint=<last.pt>`` with the ``final_eval`` settings.
 
@@ -293,8 +324,9 @@ def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
     c = OmegaConf.to_container(cfg, resolve=True)
     fe, method = c["final_eval"], c.get("method") or c.get("task_name") or "policy"
     env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed") if fe.get(k) is not None}}
-    res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
-                               "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True))})
+    with exclusive(fe.get("lock")):
+        res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
+                                   "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True))})
     dest = fe.get("results_file")
     if dest is None and fe.get("publish"):
         dest = cell_path(c["paths"]["results_dir"], c["dataset"]["task"], c["dataset"]["regime"], method, int(c["seed"]))

@@ -104,6 +104,7 @@ class StudyCell:
         return [sys.executable, str(train_script()), f"experiment={self.experiment(experiment)}", f"row={self.method}",
                 f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(experiment), f"seed={self.seed}",
                 f"method={self.method}", "final_eval.enabled=true", f"final_eval.results_file={self.results_file(results_dir)}",
+                f"final_eval.lock={Path(runs_dir) / 'final_eval.lock'}",  # cells side by side evaluate in turn (memory)
                 f"hydra.run.dir={run}", "progress=false", *resume, *extra]
 
 

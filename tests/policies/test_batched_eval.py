@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 import torch
-from conftest import compose_train
+from conftest import REPO, compose_train
 
 from argus_bench.evaluate import evaluate_policy
 from policies.build import build
@@ -86,3 +86,26 @@ def rec3_obs(root) -> dict:
     finally:
         env.close()
     return to_policy_observation([first] * 3, "pick", "cpu")
+
+
+def test_final_evaluations_holding_one_lock_take_turns(tmp_path):
+    """``final_eval.lock``: a second process blocks while the first holds the file, then proceeds; no lock, no wait."""
+    import subprocess
+    import sys
+    import time
+
+    from policies.evaluation import exclusive
+
+    lock, marks = tmp_path / "runs" / "final_eval.lock", tmp_path / "marks"
+    child = ("import sys, time\nfrom policies.evaluation import exclusive\n"
+             "with exclusive(sys.argv[1]):\n    open(sys.argv[2], 'a').write(f'{time.time()}\\n')\n")
+    with exclusive(lock):
+        assert lock.is_file()  # made, folder and all
+        p = subprocess.Popen([sys.executable, "-c", child, str(lock), str(marks)], cwd=REPO)
+        time.sleep(1.5)
+        assert not marks.exists() and p.poll() is None  # blocked on the held lock
+        released = time.time()
+    assert p.wait(timeout=60) == 0
+    assert float(marks.read_text()) >= released
+    with exclusive(None):
+        pass

@@ -70,6 +70,7 @@ def test_metaworld_cells_file_under_their_benchmark_and_train_its_recipe(capsys)
     assert cells[0].benchmark == "metaworld" and "experiment=cpu_metaworld" in cmd and "dataset.task=pick-place-v3" in cmd
     assert "final_eval.results_file=results/metaworld/pick-place-v3/fixed/dp_argus/seed0.json" in cmd
     assert "hydra.run.dir=runs/metaworld/pick-place-v3/fixed/dp_argus/seed0" in cmd
+    assert "final_eval.lock=runs/final_eval.lock" in cmd  # the study's cells evaluate one at a time
     assert cells[1].results_file("results").as_posix() == "results/metaworld/push-v3/fixed/dp_argus/seed0.json"
     with pytest.raises(ValueError, match=r"tasks must be among .*\(benchmark=metaworld\)"):
         grid(["pick_place"], ["fixed"], ["dp_argus"], [0], benchmark="metaworld")
