@@ -14,7 +14,10 @@ differ). At each step it measures, per camera setting:
   visible (a depth test: the rendered depth at its pixel at most 4 cm nearer than its own) in at least one of the two
   cameras: what the arm, the object or the fixtures hide;
 - ``object_canonical``: the same depth test in the canonical view (its camera, its rendered depth): whether the
-  object survives the re-rendering, where the canonical camera's own line of sight (the wall, the arm) can hide it.
+  object survives the re-rendering, where the canonical camera's own line of sight (the wall, the arm) can hide it;
+- ``px_per_cm_canonical`` / ``px_per_cm_inputs``: image pixels per centimetre at the object (``f / z``), in the
+  canonical view and in the nearer input camera: how finely each image resolves the object's position (the
+  canonical camera frames the task's whole working box, so a larger box leaves the object fewer pixels).
 
 ``fill_gaps=true`` renders with the layer's ``fill_gaps`` footprints (:func:`argus.render.grid_footprint`).
 
@@ -36,7 +39,7 @@ from argus.cli import parse_kv, run_tool, to_bool, to_int, to_list
 from argus.geometry import invert_rigid, project_points, transform_points
 from argus.io import atomic_write_text
 
-__all__ = ["main", "visible"]
+__all__ = ["main", "pixels_per_cm", "visible"]
 
 SETTINGS = ("fixed", "a", "b", "c", "d", "e")
 TOLERANCE_M = 0.04
@@ -57,6 +60,15 @@ def visible(points: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_
     return inside & (d > 0) & (d > z - tol)
 
 
+def pixels_per_cm(points: torch.Tensor, K: torch.Tensor, T_world_cam: torch.Tensor) -> torch.Tensor:
+    """Image pixels per centimetre of a fronto-parallel displacement at world ``points [P, 3]`` for cameras
+    ``K [V, 3, 3]``, ``T_world_cam [V, 4, 4]``: ``f / z / 100`` with ``f`` the mean focal length, ``[V, P]``
+    (0 behind a camera)."""
+    z = transform_points(invert_rigid(T_world_cam.double()), points.double().expand(len(K), -1, -1))[..., 2]
+    f = (K[:, 0, 0] + K[:, 1, 1]).double()[:, None] / 2
+    return torch.where(z > 0, f / z.clamp(min=1e-9) / 100, torch.zeros_like(z))
+
+
 @torch.no_grad()
 def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool = False) -> tuple[dict, Image.Image]:
     from argus_bench.metaworld.env import MetaWorldEnv
@@ -67,6 +79,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
     fixed_masks: dict[tuple[int, int], torch.Tensor] = {}
     ious: dict[str, list[float]] = {s: [] for s in SETTINGS}
     seen = {s: {"object": [], "goal": [], "canonical": []} for s in SETTINGS}
+    scale = {s: {"canonical": [], "inputs": []} for s in SETTINGS}
     pictures: dict[tuple[int, str], np.ndarray] = {}
     for layout in range(layouts):
         for j, setting in enumerate(SETTINGS):
@@ -90,6 +103,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
                     seen[setting]["object"].append(object_seen)
                     seen[setting]["goal"].append(goal_seen)
                     seen[setting]["canonical"].append(bool(visible(points[:1], out.depth[0], K_c, T_c)[0, 0]))
+                    scale[setting]["canonical"].append(float(pixels_per_cm(points[:1], K_c, T_c)[0, 0]))
+                    scale[setting]["inputs"].append(float(pixels_per_cm(points[:1], K[0], T[0]).max()))
                 if ex.done:
                     break
                 obs, *_ = env.step(ex.act())
@@ -99,6 +114,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
         summary["per_setting"][s] = {"iou_with_fixed": float(np.mean(ious[s])) if ious[s] else None,
                                      "object_seen": float(np.mean(seen[s]["object"])), "goal_seen": float(np.mean(seen[s]["goal"])),
                                      "object_canonical": float(np.mean(seen[s]["canonical"])),
+                                     "px_per_cm_canonical": float(np.mean(scale[s]["canonical"])),
+                                     "px_per_cm_inputs": float(np.mean(scale[s]["inputs"])),
                                      "samples": len(seen[s]["object"])}
     grid = Image.new("RGB", (len(SETTINGS) * size, len(steps) * size), (255, 255, 255))
     for i, k in enumerate(steps):

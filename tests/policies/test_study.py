@@ -329,6 +329,11 @@ def test_metaworld_views_visibility_is_a_depth_test():
     assert visible(points[:1], torch.zeros(1, 64, 64), K, T).tolist() == [[False]]  # no measurement there
     two = visible(points[:2], torch.stack([depth[0], torch.full((64, 64), 2.0)]), K.expand(2, 3, 3), T.expand(2, 4, 4))
     assert two.tolist() == [[True, False], [True, True]]  # a second camera whose wall is behind both points
+    from study.diagnosis.metaworld_views import pixels_per_cm
+
+    # f = 50 px: 0.5 px per cm at depth 1 m, 0.25 at 2 m (off-axis alike: z-depth); 0 behind the camera
+    at = torch.tensor([[0.1, 0.0, 1.0], [0.3, -0.2, 2.0], [0.0, 0.0, -1.0]])
+    assert torch.allclose(pixels_per_cm(at, K, T), torch.tensor([[0.5, 0.25, 0.0]], dtype=torch.float64))
     assert parse_args(["steps=40,10,10"])["steps"] == [10, 40]
     assert parse_args([])["fill_gaps"] is False and parse_args(["fill_gaps=true"])["fill_gaps"] is True
     with pytest.raises(ValueError, match="fill_gaps"):
