@@ -16,7 +16,7 @@ differ). At each step it measures, per camera setting:
 - ``object_canonical``: the same depth test in the canonical view (its camera, its rendered depth): whether the
   object survives the re-rendering, where the canonical camera's own line of sight (the wall, the arm) can hide it;
 - ``px_per_cm_canonical`` / ``px_per_cm_inputs``: image pixels per centimetre at the object (``f / z``), in the
-  canonical view and in the nearer input camera: how finely each image resolves the object's position (the
+  canonical view and in the finer of the two input cameras: how finely each image resolves the object's position (the
   canonical camera frames the task's whole working box, so a larger box leaves the object fewer pixels).
 
 ``fill_gaps=true`` renders with the layer's ``fill_gaps`` footprints (:func:`argus.render.grid_footprint`).
