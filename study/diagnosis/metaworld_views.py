@@ -46,13 +46,17 @@ TOLERANCE_M = 0.04
 """Depth-test slack: the task points are object centres, so the surface in front of one is up to its size nearer."""
 
 
+def _in_camera(points: torch.Tensor, T_world_cam: torch.Tensor) -> torch.Tensor:
+    """World ``points [P, 3]`` in each camera's frame, ``[V, P, 3]`` (float64: the depth tests compare millimetres)."""
+    return transform_points(invert_rigid(T_world_cam.double()), points.double().expand(len(T_world_cam), -1, -1))
+
+
 def visible(points: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, T_world_cam: torch.Tensor,
             tol: float = TOLERANCE_M) -> torch.Tensor:
     """Whether world ``points [P, 3]`` are seen by cameras with z-depth maps ``depth [V, H, W]`` (m, 0 = none),
     intrinsics ``K [V, 3, 3]`` and poses ``T_world_cam [V, 4, 4]`` (OpenCV): ``[V, P]`` bool, in front, inside the
     image, and not behind a nearer surface."""
-    pc = transform_points(invert_rigid(T_world_cam.double()), points.double().expand(len(K), -1, -1))  # [V, P, 3]
-    uv, z = project_points(pc, K.double())
+    uv, z = project_points(_in_camera(points, T_world_cam), K.double())
     H, W = depth.shape[-2:]
     inside = (z > 0) & (uv[..., 0] >= 0) & (uv[..., 0] < W) & (uv[..., 1] >= 0) & (uv[..., 1] < H)
     u, v = uv[..., 0].clamp(0, W - 1).long(), uv[..., 1].clamp(0, H - 1).long()
@@ -64,7 +68,7 @@ def pixels_per_cm(points: torch.Tensor, K: torch.Tensor, T_world_cam: torch.Tens
     """Image pixels per centimetre of a fronto-parallel displacement at world ``points [P, 3]`` for cameras
     ``K [V, 3, 3]``, ``T_world_cam [V, 4, 4]``: ``f / z / 100`` with ``f`` the mean focal length, ``[V, P]``
     (0 behind a camera)."""
-    z = transform_points(invert_rigid(T_world_cam.double()), points.double().expand(len(K), -1, -1))[..., 2]
+    z = _in_camera(points, T_world_cam)[..., 2]
     f = (K[:, 0, 0] + K[:, 1, 1]).double()[:, None] / 2
     return torch.where(z > 0, f / z.clamp(min=1e-9) / 100, torch.zeros_like(z))
 
