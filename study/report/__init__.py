@@ -17,12 +17,12 @@ from study.report.cli import main, study_report
 from study.report.readme import README_END, README_START, rewrite_block
 from study.report.reconstruction import (ROTATION_BINS_DEG, committed_checkpoints, committed_sha256,
                                          reconstruction_markdown, scale_by_rotation_markdown)
-from study.report.tables import (camera_offset_deg, curves_markdown, demos_markdown, headline_markdown, offset_table,
-                                 report, study_markdown)
+from study.report.tables import (GOALS, camera_offset_deg, curves_markdown, demos_markdown, goals_markdown,
+                                 headline_markdown, offset_table, report, study_markdown)
 
-__all__ = ["README_END", "README_START", "ROTATION_BINS_DEG", "Cell", "MethodRow", "camera_offset_deg", "cell_path",
+__all__ = ["GOALS", "README_END", "README_START", "ROTATION_BINS_DEG", "Cell", "MethodRow", "camera_offset_deg", "cell_path",
            "committed_checkpoints", "committed_sha256", "curves_figure", "curves_markdown", "demos_figure", "demos_markdown",
            "demos_points",
-           "headline_markdown", "is_demos_regime", "load_cells", "load_curves", "main", "offset_table", "passes_to",
+           "goals_markdown", "headline_markdown", "is_demos_regime", "load_cells", "load_curves", "main", "offset_table", "passes_to",
            "reconstruction_markdown", "report", "rewrite_block", "scale_by_rotation_markdown", "speedup", "study_figure", "success_at",
            "study_markdown", "study_report", "summarise"]

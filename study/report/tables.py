@@ -14,8 +14,8 @@ from argus_bench.tabletop.cameras import REGIONS
 from study.report.cells import BENCHMARK_LABELS, Cell, Curves, MethodRow, is_demos_regime, passes_to, speedup, success_at, summarise
 from study.rows import label, order_key
 
-__all__ = ["camera_offset_deg", "curves_markdown", "demos_markdown", "headline_markdown", "offset_table", "report",
-           "study_markdown"]
+__all__ = ["GOALS", "camera_offset_deg", "curves_markdown", "demos_markdown", "goals_markdown", "headline_markdown",
+           "offset_table", "report", "study_markdown"]
 
 
 def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
@@ -41,6 +41,9 @@ def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
             for regime in sorted({c.regime for c in cells if c.task == task}):
                 title = f"{'###' if len(benches) > 1 else '##'} {task}, {regime} regime"
                 lines += _regime_table(summarise([c for c in cells if c.task == task and c.regime == regime]), title)
+        if bench in GOALS:
+            lines += goals_markdown([c for c in cells if c.benchmark == bench], GOALS[bench],
+                                    "###" if len(benches) > 1 else "##")
     lines += ["## Files", ""]
     for c in cells:
         t = c.result.timing or {}
@@ -91,6 +94,13 @@ def _benchmarks(cells: Sequence[Cell]) -> list[str]:
 NOVEL_REGIONS = ("b", "c", "d", "e")
 """The regions away from the fixed regime's cameras (region (a)): where the "x plain DP" comparison is made."""
 
+GOALS: Mapping[str, Mapping[str, float]] = {"metaworld": {"diverse": 70.0, "fixed": 60.0}}
+"""Per benchmark, the least mean success over (a)-(e) (%) that DP + ARGUS must reach in each regime; with it, >=
+:data:`RATIO_GOAL` x plain DP on regions (b)-(e) wherever plain DP is above :data:`RATIO_FLOOR` % there
+(Meta-World's goal, ``docs/metaworld.md``)."""
+RATIO_GOAL = 3.0
+RATIO_FLOOR = 10.0
+
 
 def novel_ratio(rows: Sequence[MethodRow], method: str = "dp_argus", baseline: str = "dp_none") -> str | None:
     """One line under a table: ``method``'s mean success on regions (b)-(e) over ``baseline``'s (the issue's
@@ -98,11 +108,46 @@ def novel_ratio(rows: Sequence[MethodRow], method: str = "dp_argus", baseline: s
     by = {r.method: r for r in rows}
     if method not in by or baseline not in by or not all(g in by[m].rates for m in (method, baseline) for g in NOVEL_REGIONS):
         return None
-    a, b = (float(np.mean([by[m].rates[g] for g in NOVEL_REGIONS])) for m in (method, baseline))
+    a, b = _novel_mean(by[method]), _novel_mean(by[baseline])
     if b == 0:
         return f"Regions (b)-(e): {label(method)} {a:.0f}%, {label(baseline)} 0%."
     return (f"Regions (b)-(e): {label(method)} {a:.0f}%, {label(baseline)} {b:.0f}% ({a / b:.1f}x"
-            + ("; the baseline at or below 10%" if b <= 10 else "") + ").")
+            + (f"; the baseline at or below {RATIO_FLOOR:g}%" if b <= RATIO_FLOOR else "") + ").")
+
+
+def goals_markdown(cells: Sequence[Cell], goals: Mapping[str, float], level: str = "###",
+                   method: str = "dp_argus", baseline: str = "dp_none") -> list[str]:
+    """The lines of the "against the goal" table: per (task, regime) with a goal, ``method``'s mean (its interval and
+    seeds) against ``goals[regime]``, both rows' mean over (b)-(e) and their ratio, and which part is met."""
+    lines = [f"{level} Against the goal", "",
+             "DP + ARGUS's mean over (a)-(e) at least " + ", ".join(f"{v:.0f}% ({k})" for k, v in goals.items())
+             + f", and at least {RATIO_GOAL:g}x plain DP over (b)-(e) where plain DP is above {RATIO_FLOOR:g}% there.", "",
+             "| task | regime | DP + ARGUS mean (95%), seeds | goal | (b)-(e): DP + ARGUS / DP | ratio | verdict |",
+             "|---|---|---:|---:|---:|---:|---|"]
+    for task in sorted({c.task for c in cells}):
+        for regime in sorted({c.regime for c in cells if c.task == task} & set(goals)):
+            by = {r.method: r for r in summarise([c for c in cells if c.task == task and c.regime == regime])}
+            if method not in by:
+                continue
+            a, goal, na = by[method], goals[regime], _novel_mean(by[method])
+            misses = [] if a.mean >= goal else [f"mean under {goal:.0f}%"]
+            if baseline in by:
+                nb = _novel_mean(by[baseline])
+                pair, ratio = f"{na:.0f}% / {nb:.0f}%", "–" if nb == 0 else f"{na / nb:.1f}x"
+                if nb > RATIO_FLOOR and na < RATIO_GOAL * nb:
+                    misses.append(f"ratio under {RATIO_GOAL:g}x")
+                verdict = "; ".join(misses) or ("met" if nb > RATIO_FLOOR else f"met (DP at or below {RATIO_FLOOR:g}%: no ratio needed)")
+            else:
+                pair, ratio = f"{na:.0f}% / –", "–"
+                verdict = "; ".join(misses + ["DP not run: ratio unknown"])
+            lines.append(f"| {task} | {regime} | {a.mean:.0f}% ({_interval(a)}), {','.join(map(str, a.seeds))} | "
+                         f"{goal:.0f}% | {pair} | {ratio} | {verdict} |")
+    return lines + [""]
+
+
+def _novel_mean(r: MethodRow) -> float:
+    """``r``'s mean success (%) over regions (b)-(e); a region it was not scored in counts as 0."""
+    return float(np.mean([r.rates.get(g, 0.0) for g in NOVEL_REGIONS]))
 
 
 def curves_markdown(curves: Curves, chart: str | None, training: Curves | None = None) -> str:

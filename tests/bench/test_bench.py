@@ -675,6 +675,27 @@ def test_study_report_reads_every_benchmark(tmp_path):
         cell_path(tmp_path, "reach-v9", "diverse", "dp_none", 0)
 
 
+def test_goal_table_from_cells(tmp_path):
+    """Meta-World's goal checked from the files: DP + ARGUS's mean per regime (70% diverse, 60% fixed) and >= 3x
+    plain DP over (b)-(e) wherever DP is above 10% there; the tabletop has no such table."""
+    from argus_bench.evaluate import EvalResult
+    from study.report import cell_path, load_cells, study_markdown
+
+    for task, regime, method, k in (("pick-place-v3", "diverse", "dp_argus", 9), ("pick-place-v3", "diverse", "dp_none", 2),
+                                    ("push-v3", "diverse", "dp_argus", 5), ("push-v3", "diverse", "dp_none", 2),
+                                    ("push-v3", "fixed", "dp_argus", 7), ("pick_place", "fixed", "dp_argus", 1)):
+        f = cell_path(tmp_path, task, regime, method, 0)
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(EvalResult(task, method, 10, {g: k for g in "abcde"}).to_json())
+    md = study_markdown(load_cells(tmp_path))
+    goal = md[md.index("### Against the goal"):md.index("## Files")]
+    assert md.index("### push-v3, fixed regime") < md.index("### Against the goal")
+    assert "| pick-place-v3 | diverse | 90% (" in goal and "| 70% | 90% / 20% | 4.5x | met |" in goal
+    assert "| 70% | 50% / 20% | 2.5x | mean under 70%; ratio under 3x |" in goal
+    assert "| push-v3 | fixed | 70% (" in goal and "| 60% | 70% / – | – | DP not run: ratio unknown |" in goal
+    assert "pick_place" not in goal and md.count("Against the goal") == 1
+
+
 def test_success_vs_demonstrations_from_cells(tmp_path):
     from argus_bench.evaluate import EvalResult
     from study.report import cell_path, demos_points, headline_markdown, load_cells, main
