@@ -17,7 +17,11 @@ differ). At each step it measures, per camera setting:
   object survives the re-rendering, where the canonical camera's own line of sight (the wall, the arm) can hide it;
 - ``px_per_cm_canonical`` / ``px_per_cm_inputs``: image pixels per centimetre at the object (``f / z``), in the
   canonical view and in the finer of the two input cameras: how finely each image resolves the object's position (the
-  canonical camera frames the task's whole working box, so a larger box leaves the object fewer pixels).
+  canonical camera frames the task's whole working box, so a larger box leaves the object fewer pixels);
+- ``px_per_cm_table_canonical`` / ``px_per_cm_table_inputs``: the same along the table plane's most foreshortened
+  direction at the object (:func:`table_pixels_per_cm`; inputs: each direction read in the camera that resolves it
+  better): an oblique camera that gives ``f / z`` across its view gives ``sin(elevation)`` of it along its line of
+  sight, where a grasp's placement error would hide.
 
 ``fill_gaps=true`` renders with the layer's ``fill_gaps`` footprints (:func:`argus.render.grid_footprint`).
 
@@ -27,6 +31,7 @@ Writes ``<out>/summary.json`` and ``<out>/canonical.png`` (rows: layout 0 at eac
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -39,7 +44,7 @@ from argus.cli import parse_kv, run_tool, to_bool, to_int, to_list
 from argus.geometry import invert_rigid, project_points, transform_points
 from argus.io import atomic_write_text
 
-__all__ = ["main", "pixels_per_cm", "visible"]
+__all__ = ["main", "pixels_per_cm", "table_pixels_per_cm", "visible"]
 
 SETTINGS = ("fixed", "a", "b", "c", "d", "e")
 TOLERANCE_M = 0.04
@@ -73,6 +78,22 @@ def pixels_per_cm(points: torch.Tensor, K: torch.Tensor, T_world_cam: torch.Tens
     return torch.where(z > 0, f / z.clamp(min=1e-9) / 100, torch.zeros_like(z))
 
 
+def table_pixels_per_cm(points: torch.Tensor, K: torch.Tensor, T_world_cam: torch.Tensor, directions: int = 180) -> torch.Tensor:
+    """Image pixels per centimetre of a displacement on the table plane (world x-y) at world ``points [P, 3]``, for
+    ``directions`` headings spread over 180 degrees (0 = +x): ``[V, P, A]`` for cameras ``K [V, 3, 3]``,
+    ``T_world_cam [V, 4, 4]`` (0 behind a camera). Its minimum over the headings is the resolution along the most
+    foreshortened table direction; :func:`pixels_per_cm` is the best one can get (a camera facing the plane)."""
+    a = torch.arange(directions, dtype=torch.float64) * (math.pi / directions)
+    step = torch.stack([a.cos(), a.sin(), torch.zeros_like(a)], dim=-1) * 1e-3  # 1 mm: first order to ~1e-3 relative
+    pts = points.double()[:, None, :]
+    pts = torch.cat([pts, pts + step], dim=1)  # [P, 1 + A, 3]: the point, then its displaced copies
+    P, A = pts.shape[:2]
+    uv, z = project_points(_in_camera(pts.reshape(-1, 3), T_world_cam), K.double())
+    uv, z = uv.reshape(-1, P, A, 2), z.reshape(-1, P, A)
+    px = (uv[:, :, 1:] - uv[:, :, :1]).norm(dim=-1) * 10  # per 1 mm -> per cm
+    return torch.where(z[:, :, :1] > 0, px, torch.zeros_like(px))
+
+
 @torch.no_grad()
 def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool = False) -> tuple[dict, Image.Image]:
     from argus_bench.metaworld.env import MetaWorldEnv
@@ -83,7 +104,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
     fixed_masks: dict[tuple[int, int], torch.Tensor] = {}
     ious: dict[str, list[float]] = {s: [] for s in SETTINGS}
     seen = {s: {"object": [], "goal": [], "canonical": []} for s in SETTINGS}
-    scale = {s: {"canonical": [], "inputs": []} for s in SETTINGS}
+    scale = {s: {"canonical": [], "inputs": [], "table_canonical": [], "table_inputs": []} for s in SETTINGS}
     pictures: dict[tuple[int, str], np.ndarray] = {}
     for layout in range(layouts):
         for j, setting in enumerate(SETTINGS):
@@ -109,6 +130,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
                     seen[setting]["canonical"].append(bool(visible(points[:1], out.depth[0], K_c, T_c)[0, 0]))
                     scale[setting]["canonical"].append(float(pixels_per_cm(points[:1], K_c, T_c)[0, 0]))
                     scale[setting]["inputs"].append(float(pixels_per_cm(points[:1], K[0], T[0]).max()))
+                    scale[setting]["table_canonical"].append(float(table_pixels_per_cm(points[:1], K_c, T_c).min()))
+                    scale[setting]["table_inputs"].append(float(table_pixels_per_cm(points[:1], K[0], T[0]).amax(0).min()))
                 if ex.done:
                     break
                 obs, *_ = env.step(ex.act())
@@ -120,6 +143,8 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
                                      "object_canonical": float(np.mean(seen[s]["canonical"])),
                                      "px_per_cm_canonical": float(np.mean(scale[s]["canonical"])),
                                      "px_per_cm_inputs": float(np.mean(scale[s]["inputs"])),
+                                     "px_per_cm_table_canonical": float(np.mean(scale[s]["table_canonical"])),
+                                     "px_per_cm_table_inputs": float(np.mean(scale[s]["table_inputs"])),
                                      "samples": len(seen[s]["object"])}
     grid = Image.new("RGB", (len(SETTINGS) * size, len(steps) * size), (255, 255, 255))
     for i, k in enumerate(steps):

@@ -5,6 +5,7 @@ into its evaluation without training again); ``python -m study <tool>`` and its 
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -334,6 +335,23 @@ def test_metaworld_views_visibility_is_a_depth_test():
     # f = 50 px: 0.5 px per cm at depth 1 m, 0.25 at 2 m (off-axis alike: z-depth); 0 behind the camera
     at = torch.tensor([[0.1, 0.0, 1.0], [0.3, -0.2, 2.0], [0.0, 0.0, -1.0]])
     assert torch.allclose(pixels_per_cm(at, K, T), torch.tensor([[0.5, 0.25, 0.0]], dtype=torch.float64))
+    from argus.geometry import look_at
+    from study.diagnosis.metaworld_views import table_pixels_per_cm
+
+    # along the table plane: a camera 1 m straight above the point resolves every heading at f / z = 0.5 px/cm; one 1 m
+    # away at 30 degrees elevation (azimuth 0) gives 0.5 across its view (heading 90) and 0.5 sin 30 = 0.25 along its
+    # line of sight (heading 0); two cameras: each heading read in the better one
+    target = torch.tensor([0.2, -0.1, 0.0], dtype=torch.float64)
+    top = look_at(target + torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64), target, torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64))
+    side_eye = target + torch.tensor([math.cos(math.radians(30)), 0.0, math.sin(math.radians(30))], dtype=torch.float64)
+    side = look_at(side_eye, target, torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64))
+    Ks = K.double().expand(2, 3, 3)
+    res = table_pixels_per_cm(target[None], Ks, torch.stack([top, side]), directions=4)  # headings 0, 45, 90, 135
+    assert torch.allclose(res[0, 0], torch.full((4,), 0.5, dtype=torch.float64), atol=1e-3)
+    assert torch.allclose(res[1, 0, [0, 2]], torch.tensor([0.25, 0.5], dtype=torch.float64), atol=1e-3)
+    assert float(res[1].min()) == pytest.approx(0.25, abs=1e-3) and float(res.amax(0).min()) == pytest.approx(0.5, abs=1e-3)
+    behind = table_pixels_per_cm(torch.tensor([[0.0, 0.0, -1.0]]), K, T)
+    assert behind.shape == (1, 1, 180) and bool((behind == 0).all())
     assert parse_args(["steps=40,10,10"])["steps"] == [10, 40]
     assert parse_args([])["fill_gaps"] is False and parse_args(["fill_gaps=true"])["fill_gaps"] is True
     with pytest.raises(ValueError, match="fill_gaps"):
