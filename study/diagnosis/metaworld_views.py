@@ -87,9 +87,9 @@ def table_pixels_per_cm(points: torch.Tensor, K: torch.Tensor, T_world_cam: torc
     step = torch.stack([a.cos(), a.sin(), torch.zeros_like(a)], dim=-1) * 1e-3  # 1 mm: first order to ~1e-3 relative
     pts = points.double()[:, None, :]
     pts = torch.cat([pts, pts + step], dim=1)  # [P, 1 + A, 3]: the point, then its displaced copies
-    P, A = pts.shape[:2]
+    P, n = pts.shape[:2]
     uv, z = project_points(_in_camera(pts.reshape(-1, 3), T_world_cam), K.double())
-    uv, z = uv.reshape(-1, P, A, 2), z.reshape(-1, P, A)
+    uv, z = uv.reshape(-1, P, n, 2), z.reshape(-1, P, n)
     px = (uv[:, :, 1:] - uv[:, :, :1]).norm(dim=-1) * 10  # per 1 mm -> per cm
     return torch.where(z[:, :, :1] > 0, px, torch.zeros_like(px))
 
