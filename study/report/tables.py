@@ -37,13 +37,14 @@ def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
     for bench in benches:
         if len(benches) > 1:
             lines += [f"## {BENCHMARK_LABELS.get(bench, bench)}", ""]
+        tables: dict[tuple[str, str], list[MethodRow]] = {}
         for task in sorted({c.task for c in cells if c.benchmark == bench}):
             for regime in sorted({c.regime for c in cells if c.task == task}):
                 title = f"{'###' if len(benches) > 1 else '##'} {task}, {regime} regime"
-                lines += _regime_table(summarise([c for c in cells if c.task == task and c.regime == regime]), title)
-        if bench in GOALS:
-            lines += goals_markdown([c for c in cells if c.benchmark == bench], GOALS[bench],
-                                    "###" if len(benches) > 1 else "##")
+                tables[task, regime] = summarise([c for c in cells if c.task == task and c.regime == regime])
+                lines += _regime_table(tables[task, regime], title)
+        if bench in GOALS:  # from the same summaries: the bootstrap is not drawn twice
+            lines += goals_markdown(tables, GOALS[bench], "###" if len(benches) > 1 else "##")
     lines += ["## Files", ""]
     for c in cells:
         t = c.result.timing or {}
@@ -115,33 +116,33 @@ def novel_ratio(rows: Sequence[MethodRow], method: str = "dp_argus", baseline: s
             + (f"; the baseline at or below {RATIO_FLOOR:g}%" if b <= RATIO_FLOOR else "") + ").")
 
 
-def goals_markdown(cells: Sequence[Cell], goals: Mapping[str, float], level: str = "###",
+def goals_markdown(tables: Mapping[tuple[str, str], Sequence[MethodRow]], goals: Mapping[str, float], level: str = "###",
                    method: str = "dp_argus", baseline: str = "dp_none") -> list[str]:
-    """The lines of the "against the goal" table: per (task, regime) with a goal, ``method``'s mean (its interval and
-    seeds) against ``goals[regime]``, both rows' mean over (b)-(e) and their ratio, and which part is met."""
+    """The lines of the "against the goal" table: per (task, regime) of ``tables`` (its :func:`summarise` rows) with
+    a goal, ``method``'s mean (its interval and seeds) against ``goals[regime]``, both rows' mean over (b)-(e) and
+    their ratio, and which part is met."""
     lines = [f"{level} Against the goal", "",
              "DP + ARGUS's mean over (a)-(e) at least " + ", ".join(f"{v:.0f}% ({k})" for k, v in goals.items())
              + f", and at least {RATIO_GOAL:g}x plain DP over (b)-(e) where plain DP is above {RATIO_FLOOR:g}% there.", "",
              "| task | regime | DP + ARGUS mean (95%), seeds | goal | (b)-(e): DP + ARGUS / DP | ratio | verdict |",
              "|---|---|---:|---:|---:|---:|---|"]
-    for task in sorted({c.task for c in cells}):
-        for regime in sorted({c.regime for c in cells if c.task == task} & set(goals)):
-            by = {r.method: r for r in summarise([c for c in cells if c.task == task and c.regime == regime])}
-            if method not in by:
-                continue
-            a, goal, na = by[method], goals[regime], _novel_mean(by[method])
-            misses = [] if a.mean >= goal else [f"mean under {goal:.0f}%"]
-            if baseline in by:
-                nb = _novel_mean(by[baseline])
-                pair, ratio = f"{na:.0f}% / {nb:.0f}%", "–" if nb == 0 else f"{na / nb:.1f}x"
-                if nb > RATIO_FLOOR and na < RATIO_GOAL * nb:
-                    misses.append(f"ratio under {RATIO_GOAL:g}x")
-                verdict = "; ".join(misses) or ("met" if nb > RATIO_FLOOR else f"met (DP at or below {RATIO_FLOOR:g}%: no ratio needed)")
-            else:
-                pair, ratio = f"{na:.0f}% / –", "–"
-                verdict = "; ".join(misses + ["DP not run: ratio unknown"])
-            lines.append(f"| {task} | {regime} | {a.mean:.0f}% ({_interval(a)}), {','.join(map(str, a.seeds))} | "
-                         f"{goal:.0f}% | {pair} | {ratio} | {verdict} |")
+    for (task, regime), rows in sorted(tables.items()):
+        by = {r.method: r for r in rows}
+        if regime not in goals or method not in by:
+            continue
+        a, goal, na = by[method], goals[regime], _novel_mean(by[method])
+        misses = [] if a.mean >= goal else [f"mean under {goal:.0f}%"]
+        if baseline in by:
+            nb = _novel_mean(by[baseline])
+            pair, ratio = f"{na:.0f}% / {nb:.0f}%", "–" if nb == 0 else f"{na / nb:.1f}x"
+            if nb > RATIO_FLOOR and na < RATIO_GOAL * nb:
+                misses.append(f"ratio under {RATIO_GOAL:g}x")
+            verdict = "; ".join(misses) or ("met" if nb > RATIO_FLOOR else f"met (DP at or below {RATIO_FLOOR:g}%: no ratio needed)")
+        else:
+            pair, ratio = f"{na:.0f}% / –", "–"
+            verdict = "; ".join(misses + ["DP not run: ratio unknown"])
+        lines.append(f"| {task} | {regime} | {a.mean:.0f}% ({_interval(a)}), {','.join(map(str, a.seeds))} | "
+                     f"{goal:.0f}% | {pair} | {ratio} | {verdict} |")
     return lines + [""]
 
 
