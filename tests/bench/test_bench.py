@@ -546,6 +546,15 @@ def test_expert_through_the_batched_evaluation_loop(tmp_path):
     assert {"region", "k", "success", "steps"} <= set(saved["episodes"][0]) and saved["timing"]["env_steps_per_s"] > 0
 
 
+def _write_cell(root, regime: str, result, seed: int) -> None:
+    """Write ``result`` where the study runner would: ``cell_path(root, task, regime, method, seed)``."""
+    from study.report import cell_path
+
+    f = cell_path(root, result.task, regime, result.method, seed)
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(result.to_json())
+
+
 def test_report_tables_come_from_results_files(tmp_path):
     from argus_bench.evaluate import EvalResult
     from study.report import main, report
@@ -568,11 +577,8 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     for seed, shift in ((0, 0), (1, 2)):  # seed 1 succeeds in 2 more layouts per region (capped at 10)
         succ = {r: min(10, v + shift) for r, v in full.items()}
         r = EvalResult("pick_place", "dp_argus", 10, succ, timing={"step": 3500, "train_seconds": 1200.0, "commit": "abc123"})
-        cell_path(tmp_path, "pick_place", "fixed", "dp_argus", seed).parent.mkdir(parents=True, exist_ok=True)
-        cell_path(tmp_path, "pick_place", "fixed", "dp_argus", seed).write_text(r.to_json())
-    one = EvalResult("pick_place", "dp_none", 10, {"a": 5, "b": 0, "c": 0, "d": 0, "e": 0})
-    cell_path(tmp_path, "pick_place", "fixed", "dp_none", 0).parent.mkdir(parents=True)
-    cell_path(tmp_path, "pick_place", "fixed", "dp_none", 0).write_text(one.to_json())
+        _write_cell(tmp_path, "fixed", r, seed)
+    _write_cell(tmp_path, "fixed", EvalResult("pick_place", "dp_none", 10, {"a": 5, "b": 0, "c": 0, "d": 0, "e": 0}), 0)
     (tmp_path / "pick_place" / "fixed" / "dp_none" / "notes.json").write_text("{}")  # not a cell file: ignored
     cells = load_cells(tmp_path)
     assert sorted((c.method, c.seed) for c in cells) == [("dp_argus", 0), ("dp_argus", 1), ("dp_none", 0)]
@@ -654,9 +660,7 @@ def test_study_report_reads_every_benchmark(tmp_path):
     from study.report import cell_path, headline_markdown, load_cells, load_curves, study_markdown
 
     for task, method, k in (("pick_place", "dp_argus", 8), ("pick-place-v3", "dp_argus", 9), ("pick-place-v3", "dp_none", 2)):
-        f = cell_path(tmp_path, task, "diverse", method, 0)
-        f.parent.mkdir(parents=True, exist_ok=True)
-        f.write_text(EvalResult(task, method, 10, {g: k for g in "abcde"}).to_json())
+        _write_cell(tmp_path, "diverse", EvalResult(task, method, 10, {g: k for g in "abcde"}), 0)
     assert cell_path(tmp_path, "pick-place-v3", "diverse", "dp_none", 0) == tmp_path / "metaworld/pick-place-v3/diverse/dp_none/seed0.json"
     curve = tmp_path / "metaworld/pick-place-v3/diverse/dp_argus/curve/seed0_step0000500.json"
     curve.parent.mkdir()
@@ -679,14 +683,12 @@ def test_goal_table_from_cells(tmp_path):
     """Meta-World's goal checked from the files: DP + ARGUS's mean per regime (70% diverse, 60% fixed) and >= 3x
     plain DP over (b)-(e) wherever DP is above 10% there; the tabletop has no such table."""
     from argus_bench.evaluate import EvalResult
-    from study.report import cell_path, load_cells, study_markdown
+    from study.report import load_cells, study_markdown
 
     for task, regime, method, k in (("pick-place-v3", "diverse", "dp_argus", 9), ("pick-place-v3", "diverse", "dp_none", 2),
                                     ("push-v3", "diverse", "dp_argus", 5), ("push-v3", "diverse", "dp_none", 2),
                                     ("push-v3", "fixed", "dp_argus", 7), ("pick_place", "fixed", "dp_argus", 1)):
-        f = cell_path(tmp_path, task, regime, method, 0)
-        f.parent.mkdir(parents=True, exist_ok=True)
-        f.write_text(EvalResult(task, method, 10, {g: k for g in "abcde"}).to_json())
+        _write_cell(tmp_path, regime, EvalResult(task, method, 10, {g: k for g in "abcde"}), 0)
     md = study_markdown(load_cells(tmp_path))
     goal = md[md.index("### Against the goal"):md.index("## Files")]
     assert md.index("### push-v3, fixed regime") < md.index("### Against the goal")
@@ -698,14 +700,11 @@ def test_goal_table_from_cells(tmp_path):
 
 def test_success_vs_demonstrations_from_cells(tmp_path):
     from argus_bench.evaluate import EvalResult
-    from study.report import cell_path, demos_points, headline_markdown, load_cells, main
+    from study.report import demos_points, headline_markdown, load_cells, main
 
     for regime, per_region, demos in (("diverse-25demos", 2, None), ("diverse-100demos", 6, None), ("diverse", 8, 400)):
-        r = EvalResult("pick_place", "dp_argus", 10, {g: per_region for g in "abcde"},
-                       timing={} if demos is None else {"train_demos": demos})
-        f = cell_path(tmp_path, "pick_place", regime, "dp_argus", 0)
-        f.parent.mkdir(parents=True)
-        f.write_text(r.to_json())
+        _write_cell(tmp_path, regime, EvalResult("pick_place", "dp_argus", 10, {g: per_region for g in "abcde"},
+                                                 timing={} if demos is None else {"train_demos": demos}), 0)
     cells = load_cells(tmp_path)
     pts = demos_points(cells)
     assert pts == {("pick_place", "diverse", "dp_argus"): [(25, 20.0, 0.0), (100, 60.0, 0.0), (400, 80.0, 0.0)]}
@@ -716,9 +715,7 @@ def test_success_vs_demonstrations_from_cells(tmp_path):
     # a cell file from before train_demos was recorded counts as the study recipe's (experiment=cpu) dataset
     old = tmp_path / "old"
     for regime, timing in (("diverse-100demos", {}), ("diverse", {})):
-        f = cell_path(old, "pick_place", regime, "dp_argus", 0)
-        f.parent.mkdir(parents=True)
-        f.write_text(EvalResult("pick_place", "dp_argus", 10, {g: 5 for g in "abcde"}, timing=timing).to_json())
+        _write_cell(old, regime, EvalResult("pick_place", "dp_argus", 10, {g: 5 for g in "abcde"}, timing=timing), 0)
     assert [p[0] for p in demos_points(load_cells(old))[("pick_place", "diverse", "dp_argus")]] == [100, 400]
 
 
