@@ -107,9 +107,11 @@ def novel_ratio(rows: Sequence[MethodRow], method: str = "dp_argus", baseline: s
     """One line under a table: ``method``'s mean success on regions (b)-(e) over ``baseline``'s (the issue's
     ">= 3x plain DP where DP is above 10%"), or None when either row is missing."""
     by = {r.method: r for r in rows}
-    if method not in by or baseline not in by or not all(g in by[m].rates for m in (method, baseline) for g in NOVEL_REGIONS):
+    if method not in by or baseline not in by:
         return None
     a, b = _novel_mean(by[method]), _novel_mean(by[baseline])
+    if a is None or b is None:
+        return None
     if b == 0:
         return f"Regions (b)-(e): {label(method)} {a:.0f}%, {label(baseline)} 0%."
     return (f"Regions (b)-(e): {label(method)} {a:.0f}%, {label(baseline)} {b:.0f}% ({a / b:.1f}x"
@@ -132,23 +134,31 @@ def goals_markdown(tables: Mapping[tuple[str, str], Sequence[MethodRow]], goals:
             continue
         a, goal, na = by[method], goals[regime], _novel_mean(by[method])
         misses = [] if a.mean >= goal else [f"mean under {goal:.0f}%"]
-        if baseline in by:
-            nb = _novel_mean(by[baseline])
+        nb = _novel_mean(by[baseline]) if baseline in by else None
+        if na is None or nb is None:
+            missing = "DP not run" if baseline not in by else "not scored in all of (b)-(e)"
+            pair, ratio = f"{_pct(na)} / {_pct(nb)}", "–"
+            verdict = "; ".join(misses + [f"{missing}: ratio unknown"])
+        else:
             pair, ratio = f"{na:.0f}% / {nb:.0f}%", "–" if nb == 0 else f"{na / nb:.1f}x"
             if nb > RATIO_FLOOR and na < RATIO_GOAL * nb:
                 misses.append(f"ratio under {RATIO_GOAL:g}x")
             verdict = "; ".join(misses) or ("met" if nb > RATIO_FLOOR else f"met (DP at or below {RATIO_FLOOR:g}%: no ratio needed)")
-        else:
-            pair, ratio = f"{na:.0f}% / –", "–"
-            verdict = "; ".join(misses + ["DP not run: ratio unknown"])
         lines.append(f"| {task} | {regime} | {a.mean:.0f}% ({_interval(a)}), {','.join(map(str, a.seeds))} | "
                      f"{goal:.0f}% | {pair} | {ratio} | {verdict} |")
     return lines + [""]
 
 
-def _novel_mean(r: MethodRow) -> float:
-    """``r``'s mean success (%) over regions (b)-(e); a region it was not scored in counts as 0."""
-    return float(np.mean([r.rates.get(g, 0.0) for g in NOVEL_REGIONS]))
+def _novel_mean(r: MethodRow) -> float | None:
+    """``r``'s mean success (%) over regions (b)-(e), or None unless it was scored in all four (a missing region is
+    unknown, not a failure)."""
+    if not all(g in r.rates for g in NOVEL_REGIONS):
+        return None
+    return float(np.mean([r.rates[g] for g in NOVEL_REGIONS]))
+
+
+def _pct(v: float | None) -> str:
+    return "–" if v is None else f"{v:.0f}%"
 
 
 def curves_markdown(curves: Curves, chart: str | None, training: Curves | None = None) -> str:

@@ -681,7 +681,8 @@ def test_study_report_reads_every_benchmark(tmp_path):
 
 def test_goal_table_from_cells(tmp_path):
     """Meta-World's goal checked from the files: DP + ARGUS's mean per regime (70% diverse, 60% fixed) and >= 3x
-    plain DP over (b)-(e) wherever DP is above 10% there; the tabletop has no such table."""
+    plain DP over (b)-(e) wherever DP is above 10% there; a DP scored in only some of (b)-(e) leaves the ratio
+    unknown (not zero); the tabletop has no such table."""
     from argus_bench.evaluate import EvalResult
     from study.report import load_cells, study_markdown
 
@@ -689,8 +690,11 @@ def test_goal_table_from_cells(tmp_path):
                                     ("push-v3", "diverse", "dp_argus", 5), ("push-v3", "diverse", "dp_none", 2),
                                     ("push-v3", "fixed", "dp_argus", 7), ("pick_place", "fixed", "dp_argus", 1)):
         _write_cell(tmp_path, regime, EvalResult(task, method, 10, {g: k for g in "abcde"}), 0)
+    _write_cell(tmp_path, "diverse", EvalResult("shelf-place-v3", "dp_argus", 10, {g: 8 for g in "abcde"}), 0)
+    _write_cell(tmp_path, "diverse", EvalResult("shelf-place-v3", "dp_none", 10, {g: 0 for g in "ab"}), 0)
     md = study_markdown(load_cells(tmp_path))
     goal = md[md.index("### Against the goal"):md.index("## Files")]
+    assert "| 70% | 80% / – | – | not scored in all of (b)-(e): ratio unknown |" in goal
     assert md.index("### push-v3, fixed regime") < md.index("### Against the goal")
     assert "| pick-place-v3 | diverse | 90% (" in goal and "| 70% | 90% / 20% | 4.5x | met |" in goal
     assert "| 70% | 50% / 20% | 2.5x | mean under 70%; ratio under 3x |" in goal
