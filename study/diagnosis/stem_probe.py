@@ -1,12 +1,13 @@
 """KYC diagnosis: how much of a trained KYC head's stem response comes from the ray channels.
 
     python -m study stem-probe [checkpoint=outputs/diagnosis/kyc_fixed/dp_kyc_absolute/checkpoints/last.pt] \\
-        [root=data/bench_pick_place_fixed_cpu64] [frames=32] [out=results/diagnosis/kyc_fixed/stem_probe.txt]
+        [root=data/bench_pick_place_fixed_cpu64] [frames=32] [out=FILE]
 
 The checkpoint is the one ``study/diagnosis/retrain_and_score.sh dp_kyc_absolute`` trains (that script runs
 this probe on it). Splits the first convolution of each camera encoder into its RGB and ray parts, on
-``frames`` training frames (eval mode: centre crop), and prints (and writes to ``out``; ``out=`` to only print)
-their weight norms, spatial variance (within an image) and variance across frames (what tells layouts apart).
+``frames`` training frames (eval mode: centre crop), and prints their weight norms, spatial variance (within an
+image) and variance across frames (what tells layouts apart); it writes them to ``out`` only when given, so probing
+another checkpoint never overwrites a committed file.
 Then, for any DP head (KYC or not), where its spatial-softmax keypoints go: their spread across the frames (mean
 over keypoints of the std of their image position, in the softmax's [-1, 1] coordinates) and, for KYC, the same
 with the ray channels zeroed and how far zeroing them moves the keypoints (do constant rays pin the keypoints?).
@@ -27,7 +28,7 @@ from argus.io import atomic_write_text
 __all__ = ["keypoint_probe", "main", "stem_probe"]
 
 ARGS = {"checkpoint": "outputs/diagnosis/kyc_fixed/dp_kyc_absolute/checkpoints/last.pt",
-        "root": "data/bench_pick_place_fixed_cpu64", "frames": "32", "out": "results/diagnosis/kyc_fixed/stem_probe.txt"}
+        "root": "data/bench_pick_place_fixed_cpu64", "frames": "32", "out": ""}
 
 
 def _views_and_encoders(policy: nn.Module, root: str | Path, frames: int) -> tuple[torch.Tensor, list[nn.Module]]:

@@ -256,14 +256,15 @@ def test_readme_block_keeps_its_marker_and_refuses_a_file_without_one(tmp_path):
 
 def test_the_diagnosis_scripts_agree_on_their_paths():
     """retrain_and_score.sh writes the run stem_probe reads by default, and the result files committed beside
-    the diagnosis README; the READMEs name the scripts where they are."""
+    the diagnosis README (the probe's own output only where the script names it: by default it writes nothing);
+    the READMEs name the scripts where they are."""
     from study.diagnosis.stem_probe import ARGS
 
     sh = (REPO / "study" / "diagnosis" / "retrain_and_score.sh").read_text()
     run_dir = re.search(r"^R=(\S+)$", sh, re.M).group(1)
     results = re.search(r"^D=(\S+)$", sh, re.M).group(1)
     assert ARGS["checkpoint"] == f"{run_dir.replace('$row', 'dp_kyc_absolute')}/checkpoints/last.pt"
-    assert ARGS["out"] == f"{results}/stem_probe.txt" and (REPO / ARGS["out"]).is_file()
+    assert ARGS["out"] == "" and "out=$D/stem_probe.txt" in sh and (REPO / results / "stem_probe.txt").is_file()
     written = set(re.findall(r"\$D/(\$\{row\}_\S+?\.json)", sh))
     names = {w.replace("${row}", row).replace("$starts", st) for w in written for row in ("dp_none", "dp_kyc_absolute")
              for st in ("true", "false")}
