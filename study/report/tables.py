@@ -105,7 +105,7 @@ RATIO_FLOOR = 10.0
 
 def novel_ratio(rows: Sequence[MethodRow], method: str = "dp_argus", baseline: str = "dp_none") -> str | None:
     """One line under a table: ``method``'s mean success on regions (b)-(e) over ``baseline``'s (the issue's
-    ">= 3x plain DP where DP is above 10%"), or None when either row is missing."""
+    ">= 3x plain DP where DP is above 10%"), or None when either row is missing or was not scored in all of (b)-(e)."""
     by = {r.method: r for r in rows}
     if method not in by or baseline not in by:
         return None
@@ -158,6 +158,7 @@ def _novel_mean(r: MethodRow) -> float | None:
 
 
 def _pct(v: float | None) -> str:
+    """A percentage for a table cell; "–" for unknown."""
     return "–" if v is None else f"{v:.0f}%"
 
 
