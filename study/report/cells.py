@@ -115,10 +115,12 @@ def bootstrap_interval(successes: np.ndarray, episodes: int, level: float = 0.95
         successes: ``(S, R)`` successes of S seeds (trained policies) in R regions, out of ``episodes`` layouts each.
         episodes: layouts per region per seed.
 
-    Each draw resamples the seeds with replacement, then draws each drawn seed's rate per region from its
-    Jeffreys posterior over the layouts, Beta(s + 1/2, K - s + 1/2) (a plain binomial resampling would give
-    0/10 an interval of width zero), and takes the mean over seeds and regions; the interval is the central
-    ``level`` of the draws (fixed generator seed: the report is reproducible). One seed: the layouts only.
+    Each draw resamples the seeds with replacement, then each drawn seed's layouts per region (a binomial draw
+    at its observed rate), and takes the mean over seeds and regions; the interval is the central ``level`` of the
+    draws (fixed generator seed: the report is reproducible). One seed: the layouts only. No prior enters the draws
+    (a Jeffreys posterior per region of 10 layouts pulls every rate towards 50%: 10/10 draws 95% on average, and the
+    interval of a 99% cell ended under 99%). Where every draw is the same (no success anywhere, or no failure), that
+    side is the Jeffreys bound of the pooled count instead: 0/50 is not a certainty.
     """
     s = np.asarray(successes, dtype=float)
     if s.ndim != 2 or s.size == 0:
@@ -128,12 +130,13 @@ def bootstrap_interval(successes: np.ndarray, episodes: int, level: float = 0.95
     rng = np.random.default_rng(seed)
     pick = rng.integers(0, s.shape[0], size=(draws, s.shape[0]))               # (D, S) resampled seeds
     drawn = s[pick]                                                               # (D, S, R)
-    means = rng.beta(drawn + 0.5, episodes - drawn + 0.5).mean(axis=(1, 2))       # (D,)
+    means = rng.binomial(episodes, drawn / episodes).mean(axis=(1, 2)) / episodes  # (D,) layouts resampled
     lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
-    if s.max() == 0:  # no success anywhere (every success): the interval reaches 0 (100), as Jeffreys' does for 0/n
-        lo = 0.0
+    n = s.size * episodes  # every layout of every seed and region, pooled
+    if s.max() == 0:
+        hi = np.quantile(rng.beta(0.5, n + 0.5, size=draws), (1 + level) / 2)
     if s.min() == episodes:
-        hi = 1.0
+        lo = np.quantile(rng.beta(n + 0.5, 0.5, size=draws), (1 - level) / 2)
     return float(100 * lo), float(100 * hi)
 
 

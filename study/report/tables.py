@@ -77,7 +77,8 @@ def _regime_table(rows: Sequence[MethodRow], title: str) -> list[str]:
 
 
 INTERVAL_NOTE = ("The 95% interval of the mean over (a)-(e) counts seeds and layouts: a bootstrap that resamples the "
-                 "trained seeds, then draws each one's rate per region from its Jeffreys posterior over the layouts (4000 draws); "
+                 "trained seeds, then each one's layouts per region (4000 draws; a Jeffreys bound where no layout "
+                 "succeeded or none failed); "
                  "± s.e. is the spread over the five regions.")
 
 
