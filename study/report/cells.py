@@ -21,6 +21,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 
@@ -31,8 +32,8 @@ from policies.evaluation import cell_path
 from study.paths import config_dir
 from study.rows import order_key
 
-__all__ = ["BENCHMARK_LABELS", "Cell", "bootstrap_interval", "Curves", "MethodRow", "cell_path", "demos_points", "is_demos_regime", "load_cells", "load_curves",
-           "passes_to", "speedup", "success_at", "summarise"]
+__all__ = ["BENCHMARK_LABELS", "Cell", "Curves", "MethodRow", "cell_path", "demos_points", "is_demos_regime", "load_cells", "load_curves",
+           "mean_interval", "passes_to", "speedup", "success_at", "summarise"]
 
 _SEED_FILE = re.compile(r"^seed(\d+)\.json$")
 _CURVE_FILE = re.compile(r"^seed(\d+)_step(\d+)\.json$")
@@ -101,42 +102,47 @@ class MethodRow:
     episodes: int                     # layouts per region per seed
     train_minutes: float | None
     steps: int | None
-    mean_ci: tuple[float, float] = (float("nan"), float("nan"))  # 95% bootstrap over seeds and layouts (%)
+    mean_ci: tuple[float, float] = (float("nan"), float("nan"))  # 95% interval over seeds and layouts (%): mean_interval
 
 
 BOOTSTRAP_DRAWS = 4000
 
 
-def bootstrap_interval(successes: np.ndarray, episodes: int, level: float = 0.95, draws: int = BOOTSTRAP_DRAWS,
-                       seed: int = 0) -> tuple[float, float]:
-    """A two-level bootstrap interval (%) of the mean success over regions, counting both sources of noise.
+def mean_interval(successes: np.ndarray, episodes: int, level: float = 0.95, draws: int = BOOTSTRAP_DRAWS,
+                  seed: int = 0) -> tuple[float, float]:
+    """The ``level`` interval (%) of the mean success over seeds and regions, counting layouts and seeds.
 
     Args:
         successes: ``(S, R)`` successes of S seeds (trained policies) in R regions, out of ``episodes`` layouts each.
         episodes: layouts per region per seed.
 
-    Each draw resamples the seeds with replacement, then each drawn seed's layouts per region (a binomial draw
-    at its observed rate), and takes the mean over seeds and regions; the interval is the central ``level`` of the
-    draws (fixed generator seed: the report is reproducible). One seed: the layouts only. No prior enters the draws
-    (a Jeffreys posterior per region of 10 layouts pulls every rate towards 50%: 10/10 draws 95% on average, and the
-    interval of a 99% cell ended under 99%). Where every draw is the same (no success anywhere, or no failure), that
-    side is the Jeffreys bound of the pooled count instead: 0/50 is not a certainty.
+    A Wilson score interval of the mean ``p`` at its effective number of episodes (Korn & Graubard's design-effect
+    interval for clustered proportions): ``n_eff = p (1 - p) / v``, where ``v`` is the variance of the mean under a
+    two-level bootstrap (resample the seeds with replacement, then each drawn seed's layouts per region, a binomial
+    draw at its observed rate; fixed generator seed, so the report is reproducible), capped at the ``S * R *
+    episodes`` episodes actually run. Seeds that disagree make ``v`` large and the interval wide; where the bootstrap
+    cannot see layout noise (a region at 0/10 or 10/10 resamples to itself), the cap leaves the pooled count's Wilson
+    interval, so one seed's interval is never narrower than its S * R * episodes coin flips allow (11/50 with every
+    other region at 0 or 10 of 10: 13-35%, where the bare bootstrap said 20-26), and 0/50 or 50/50 is no certainty.
     """
     s = np.asarray(successes, dtype=float)
     if s.ndim != 2 or s.size == 0:
         raise ValueError(f"successes must be a non-empty (seeds, regions) array; got shape {s.shape}")
     if episodes < 1 or (s < 0).any() or (s > episodes).any():
         raise ValueError(f"successes must lie in [0, episodes={episodes}] with episodes >= 1; got {s.tolist()}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1); got {level}")
     rng = np.random.default_rng(seed)
     pick = rng.integers(0, s.shape[0], size=(draws, s.shape[0]))               # (D, S) resampled seeds
     drawn = s[pick]                                                               # (D, S, R)
     means = rng.binomial(episodes, drawn / episodes).mean(axis=(1, 2)) / episodes  # (D,) layouts resampled
-    lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
-    n = s.size * episodes  # every layout of every seed and region, pooled
-    if s.max() == 0:
-        hi = np.quantile(rng.beta(0.5, n + 0.5, size=draws), (1 + level) / 2)
-    if s.min() == episodes:
-        lo = np.quantile(rng.beta(n + 0.5, 0.5, size=draws), (1 - level) / 2)
+    p, v, n = float(s.mean() / episodes), float(means.var()), s.size * episodes
+    n_eff = n if v <= 0.0 else min(n, p * (1.0 - p) / v)
+    z = NormalDist().inv_cdf((1.0 + level) / 2.0)
+    centre = (p + z * z / (2 * n_eff)) / (1 + z * z / n_eff)
+    half = z / (1 + z * z / n_eff) * math.sqrt(p * (1 - p) / n_eff + z * z / (4 * n_eff * n_eff))
+    lo = 0.0 if p == 0.0 else max(0.0, centre - half)
+    hi = 1.0 if p == 1.0 else min(1.0, centre + half)
     return float(100 * lo), float(100 * hi)
 
 
@@ -161,7 +167,7 @@ def summarise(cells: Sequence[Cell]) -> list[MethodRow]:
         five = np.array([rates[r] for r in REGIONS if r in rates])
         k = int(cs[0].result.episodes_per_region)
         in_five = [r for r in REGIONS if r in rates]
-        ci = bootstrap_interval(np.array([[c.result.successes[r] for r in in_five] for c in cs]), k) \
+        ci = mean_interval(np.array([[c.result.successes[r] for r in in_five] for c in cs]), k) \
             if in_five and all(c.result.episodes_per_region == k for c in cs) else (float("nan"), float("nan"))
         mins = [c.result.timing.get("train_seconds") for c in cs]
         steps = {c.result.timing.get("step") for c in cs}

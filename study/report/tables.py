@@ -43,7 +43,7 @@ def study_markdown(cells: Sequence[Cell], chart: str | None = None) -> str:
                 title = f"{'###' if len(benches) > 1 else '##'} {task}, {regime} regime"
                 tables[task, regime] = summarise([c for c in cells if c.task == task and c.regime == regime])
                 lines += _regime_table(tables[task, regime], title)
-        if bench in GOALS:  # from the same summaries: the bootstrap is not drawn twice
+        if bench in GOALS:  # from the same summaries: the intervals are not drawn twice
             lines += goals_markdown(tables, GOALS[bench], "###" if len(benches) > 1 else "##")
     lines += ["## Files", ""]
     for c in cells:
@@ -76,10 +76,10 @@ def _regime_table(rows: Sequence[MethodRow], title: str) -> list[str]:
     return lines + ([ratio, ""] if ratio else [])
 
 
-INTERVAL_NOTE = ("The 95% interval of the mean over (a)-(e) counts seeds and layouts: a bootstrap that resamples the "
-                 "trained seeds, then each one's layouts per region (4000 draws; a Jeffreys bound where no layout "
-                 "succeeded or none failed); "
-                 "± s.e. is the spread over the five regions.")
+INTERVAL_NOTE = ("The 95% interval of the mean over (a)-(e) counts seeds and layouts: a Wilson interval at the "
+                 "mean's effective number of episodes, from the variance of a bootstrap that resamples the trained "
+                 "seeds, then each one's layouts per region (at most the episodes run, so one seed's interval is its "
+                 "pooled count's); ± s.e. is the spread over the five regions.")
 
 
 def _interval(r: MethodRow) -> str:
@@ -225,7 +225,7 @@ def headline_markdown(cells: Sequence[Cell], details: str = "docs/results.md") -
 
 def _headline_tail(details: str) -> str:
     return (f"\n\nMean success over the five camera regions (a)-(e), 10 layouts each, with its 95% interval over seeds and "
-            f"layouts (bootstrap); per region: [{details}]({details}).")
+            f"layouts (Wilson at the effective number of episodes); per region: [{details}]({details}).")
 
 
 def _headline_table(cells: Sequence[Cell]) -> str:

@@ -584,9 +584,9 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert sorted((c.method, c.seed) for c in cells) == [("dp_argus", 0), ("dp_argus", 1), ("dp_none", 0)]
     md = study_markdown(cells)
     # region (a): (8 + 10) / 2 = 9.0; mean over (a)-(e) of seed-averaged rates: (90+70+50+30+10)/5 = 50
-    # the 95% interval: seeds resampled, then each seed's layouts per region; fixed generator seed
+    # the 95% interval: Wilson at the effective episodes (bootstrap over seeds, then layouts); one seed: its pooled count
     assert "| DP + ARGUS (canonical view) | 0,1 | 10/10 | 9/10 | 7/10 | 5/10 | 3/10 | 1/10 | 50 ± 14 | 35–65 | 3500 steps, 20 min |" in md
-    assert "| DP (raw cameras) | 0 | – | 5/10 | 0/10 | 0/10 | 0/10 | 0/10 | 10 ± 10 | 4–16 | – |" in md
+    assert "| DP (raw cameras) | 0 | – | 5/10 | 0/10 | 0/10 | 0/10 | 0/10 | 10 ± 10 | 4–21 | – |" in md
     assert "counts seeds and layouts" in md
     assert md.index("DP + ARGUS") < md.index("DP (raw cameras)") and "commit abc123" in md
     readme = tmp_path / "README.md"
@@ -594,7 +594,7 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     assert main(["study", f"results_dir={tmp_path}", f"out={tmp_path / 'docs' / 'results.md'}", f"readme={readme}"]) == 0
     text = readme.read_text()
     assert "old" not in text and text.endswith("<!-- study:end -->\ntail\n")
-    assert "| DP + ARGUS (canonical view) | 50 % [35–65] (2 seeds) |" in text and "| DP (raw cameras) | 10 % [4–16] (1 seed) |" in text
+    assert "| DP + ARGUS (canonical view) | 50 % [35–65] (2 seeds) |" in text and "| DP (raw cameras) | 10 % [4–21] (1 seed) |" in text
     png = tmp_path / "docs" / "results.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "![success per region](results.png)" in (png.with_suffix(".md")).read_text()
     for step, passes, a in ((500, 2.0, 4), (1000, 4.0, 9), (1500, 6.0, 10)):  # a learning curve of dp_argus
@@ -674,7 +674,7 @@ def test_study_report_reads_every_benchmark(tmp_path):
         < md.index("### pick-place-v3, diverse regime")
     assert "Regions (b)-(e): DP + ARGUS (canonical view) 90%, DP (raw cameras) 20% (4.5x)." in md
     head = headline_markdown(cells)
-    assert head.count("| method |") == 2 and "| DP (raw cameras) | 20 % [10–32] (1 seed) |" in head
+    assert head.count("| method |") == 2 and "| DP (raw cameras) | 20 % [11–33] (1 seed) |" in head
     with pytest.raises(ValueError, match="task must be one of the benchmarks' tasks"):
         cell_path(tmp_path, "reach-v9", "diverse", "dp_none", 0)
 
@@ -723,24 +723,29 @@ def test_success_vs_demonstrations_from_cells(tmp_path):
     assert [p[0] for p in demos_points(load_cells(old))[("pick_place", "diverse", "dp_argus")]] == [100, 400]
 
 
-def test_bootstrap_interval_counts_seeds_and_layouts():
-    from study.report.cells import bootstrap_interval
+def test_mean_interval_counts_seeds_and_layouts():
+    from study.report.cells import mean_interval
 
-    one = bootstrap_interval(np.array([[5, 5, 5, 5, 5]]), 10)
-    assert one[0] < 50 < one[1] and 15 < one[1] - one[0] < 35  # 50 layouts at 50%: about +-14 points
-    spread = bootstrap_interval(np.array([[0, 0, 0, 0, 0], [10, 10, 10, 10, 10]]), 10)
+    one = mean_interval(np.array([[5, 5, 5, 5, 5]]), 10)
+    assert one == pytest.approx((36.6, 63.4), abs=0.1)  # one seed: the Wilson interval of its pooled 25/50
+    low = mean_interval(np.array([[5, 0, 0, 0, 0]]), 10)
+    assert low == pytest.approx((4.35, 21.36), abs=0.05)  # 5/50's Wilson interval, though four regions cannot vary
+    assert mean_interval(np.array([[10, 1, 0, 0, 0]]), 10)[1] - mean_interval(np.array([[10, 1, 0, 0, 0]]), 10)[0] > 20
+    spread = mean_interval(np.array([[0, 0, 0, 0, 0], [10, 10, 10, 10, 10]]), 10)
     assert spread[1] - spread[0] > 2 * (one[1] - one[0])  # seeds that disagree widen it beyond the layouts' noise
-    assert bootstrap_interval(np.zeros((1, 5)), 10)[0] == 0.0 and bootstrap_interval(np.full((2, 5), 10), 10)[1] == 100.0
-    assert bootstrap_interval(np.zeros((1, 5)), 10)[1] > 0.0  # 0/50 is not a certainty
-    assert bootstrap_interval(np.array([[3, 7]]), 10) == bootstrap_interval(np.array([[3, 7]]), 10)  # reproducible
-    near = bootstrap_interval(np.array([[10, 10, 10, 9, 10], [10, 10, 10, 10, 10]]), 10)
-    assert near[0] < 99 <= near[1]  # no prior pulls a 99% cell's interval under its own mean
-    low = bootstrap_interval(np.array([[5, 0, 0, 0, 0]]), 10)
-    assert low[0] < 10 < low[1] and abs((low[0] + low[1]) / 2 - 10) < 3  # centred on the 10% it measured
+    agree = mean_interval(np.array([[5, 5, 5, 5, 5], [5, 5, 5, 5, 5]]), 10)
+    assert agree[1] - agree[0] < one[1] - one[0]  # seeds that agree narrow it: twice the episodes
+    assert mean_interval(np.zeros((1, 5)), 10)[0] == 0.0 and mean_interval(np.full((2, 5), 10), 10)[1] == 100.0
+    assert mean_interval(np.zeros((1, 5)), 10)[1] == pytest.approx(7.1, abs=0.05)  # 0/50 is not a certainty
+    assert mean_interval(np.array([[3, 7]]), 10) == mean_interval(np.array([[3, 7]]), 10)  # reproducible
+    near = mean_interval(np.array([[10, 10, 10, 9, 10], [10, 10, 10, 10, 10]]), 10)
+    assert near[0] < 99 <= near[1]  # the interval contains the 99% it measured
     with pytest.raises(ValueError, match="successes must lie in"):
-        bootstrap_interval(np.array([[11]]), 10)
+        mean_interval(np.array([[11]]), 10)
     with pytest.raises(ValueError, match="non-empty"):
-        bootstrap_interval(np.array([1, 2]), 10)
+        mean_interval(np.array([1, 2]), 10)
+    with pytest.raises(ValueError, match="level must lie"):
+        mean_interval(np.array([[1, 2]]), 10, level=95)
 
 
 def test_camera_offset_from_the_fixed_pair():
