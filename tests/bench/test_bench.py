@@ -730,7 +730,8 @@ def test_mean_interval_counts_seeds_and_layouts():
     assert one == pytest.approx((36.6, 63.4), abs=0.1)  # one seed: the Wilson interval of its pooled 25/50
     low = mean_interval(np.array([[5, 0, 0, 0, 0]]), 10)
     assert low == pytest.approx((4.35, 21.36), abs=0.05)  # 5/50's Wilson interval, though four regions cannot vary
-    assert mean_interval(np.array([[10, 1, 0, 0, 0]]), 10)[1] - mean_interval(np.array([[10, 1, 0, 0, 0]]), 10)[0] > 20
+    edge = mean_interval(np.array([[10, 1, 0, 0, 0]]), 10)  # four regions at 0 or 10 of 10: 11/50's width, not 6
+    assert edge[1] - edge[0] > 20
     spread = mean_interval(np.array([[0, 0, 0, 0, 0], [10, 10, 10, 10, 10]]), 10)
     assert spread[1] - spread[0] > 2 * (one[1] - one[0])  # seeds that disagree widen it beyond the layouts' noise
     agree = mean_interval(np.array([[5, 5, 5, 5, 5], [5, 5, 5, 5, 5]]), 10)
