@@ -26,6 +26,14 @@ differ). At each step it measures, per camera setting:
 ``fill_gaps=true`` renders with the layer's ``fill_gaps`` footprints (:func:`argus.render.grid_footprint`).
 
 Writes ``<out>/summary.json`` and ``<out>/canonical.png`` (rows: layout 0 at each step; columns: fixed, (a)-(e)).
+
+    python -m study mw-views task=<task> cells=<cell.json>[,<cell.json>] [region=fixed] [steps=0,3,...] [radius=5]
+
+With ``cells`` (result files of trained heads), the same measures are taken per evaluation *episode* instead: each
+of ``region``'s episodes in those files is reset to its own layout and cameras (its ``object_seed``, ``camera_seed``)
+and the expert is run ``steps`` actions in; beside each episode's successes in the cells it records
+``holes_near_object``, the fraction of canonical pixels within ``radius`` px of the object that no point covers
+(what the arm's occlusion shadow leaves beside it), per step and averaged. Writes ``<out>/episodes.json``.
 """
 
 from __future__ import annotations
@@ -40,11 +48,11 @@ import numpy as np
 import torch
 from PIL import Image
 
-from argus.cli import parse_kv, run_tool, to_bool, to_int, to_list
+from argus.cli import parse_kv, run_tool, to_bool, to_float, to_int, to_list
 from argus.geometry import invert_rigid, project_points, transform_points
 from argus.io import atomic_write_text
 
-__all__ = ["main", "pixels_per_cm", "table_pixels_per_cm", "visible"]
+__all__ = ["holes_near", "main", "pixels_per_cm", "table_pixels_per_cm", "visible"]
 
 SETTINGS = ("fixed", "a", "b", "c", "d", "e")
 TOLERANCE_M = 0.04
@@ -92,6 +100,64 @@ def table_pixels_per_cm(points: torch.Tensor, K: torch.Tensor, T_world_cam: torc
     uv, z = uv.reshape(-1, P, n, 2), z.reshape(-1, P, n)
     px = (uv[:, :, 1:] - uv[:, :, :1]).norm(dim=-1) * 10  # per 1 mm -> per cm
     return torch.where(z[:, :, :1] > 0, px, torch.zeros_like(px))
+
+
+def holes_near(mask: torch.Tensor, uv: torch.Tensor, radius: float) -> torch.Tensor:
+    """The fraction of the pixels whose centres lie within ``radius`` px of each ``uv [P, 2]`` (pixel coordinates,
+    centres at +0.5) that the coverage ``mask [H, W]`` (bool) leaves uncovered: ``[P]`` (0 for a point with no
+    pixel in reach)."""
+    H, W = mask.shape
+    ys, xs = torch.meshgrid(torch.arange(H, dtype=uv.dtype) + 0.5, torch.arange(W, dtype=uv.dtype) + 0.5, indexing="ij")
+    near = (xs - uv[:, :1, None]) ** 2 + (ys - uv[:, 1:, None]) ** 2 <= radius ** 2  # [P, H, W]
+    return (near & ~mask).sum((1, 2)) / near.sum((1, 2)).clamp(min=1)
+
+
+def _object_uv(env, K: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
+    """The task object's centre in a camera ``K [3, 3]``, ``T_world_cam [4, 4]``: ``[1, 2]`` pixels."""
+    point = torch.from_numpy(np.asarray(env.task.privileged()["objects"][0], dtype=np.float64))[None]
+    return project_points(_in_camera(point, T[None])[0], K.double())[0]
+
+
+@torch.no_grad()
+def _episodes(task: str, cells: list[str], region: str, steps: list[int], size: int, radius: float) -> dict:
+    """Per evaluation episode of ``region`` in the result files ``cells``: its successes there and the canonical
+    view's holes beside the object at each expert step of ``steps`` (see the module docstring)."""
+    from argus_bench.metaworld.env import MetaWorldEnv
+    from argus_bench.metaworld.figures import canonical_layer, observation_tensors
+
+    episodes: dict[int, dict] = {}
+    for c in cells:
+        for e in json.loads(Path(c).read_text())["episodes"]:
+            if e["region"] == region:
+                ep = episodes.setdefault(int(e["k"]), {"k": int(e["k"]), "object_seed": e["object_seed"],
+                                                       "camera_seed": e["camera_seed"], "success": []})
+                if (ep["object_seed"], ep["camera_seed"]) != (e["object_seed"], e["camera_seed"]):
+                    raise ValueError(f"cells must be scored on the same layouts; episode {e['k']} of {c} has other seeds")
+                ep["success"].append(bool(e["success"]))
+    if not episodes:
+        raise ValueError(f"cells hold no episode in region {region!r}: {cells}")
+    env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size)
+    K_c, T_c = (x[0] for x in layer.canonical.batch(1))
+    for ep in episodes.values():
+        obs, _ = env.reset(options={"cameras": region, "object_seed": ep["object_seed"], "camera_seed": ep["camera_seed"]})
+        ex, holes = env.expert(), {}
+        for k in range(max(steps) + 1):
+            if k in steps:
+                img, K, T, depth = observation_tensors(obs)
+                out = layer(img, K, T, depth=depth)
+                holes[k] = float(holes_near(out.mask[0, 0] > 0.5, _object_uv(env, K_c, T_c), radius)[0])
+            if ex.done:
+                break
+            obs, *_ = env.step(ex.act())
+        ep["holes_near_object"] = holes
+        ep["holes_near_object_mean"] = float(np.mean(list(holes.values())))
+    env.close()
+    rows = sorted(episodes.values(), key=lambda e: e["k"])
+    group = lambda keep: [e["holes_near_object_mean"] for e in rows if keep(e["success"])]  # noqa: E731
+    means = {name: (float(np.mean(g)) if g else None, len(g))
+             for name, g in (("always_failed", group(lambda s: not any(s))), ("always_succeeded", group(all)))}
+    return {"task": task, "cells": cells, "region": region, "steps": steps, "size": size, "radius_px": radius,
+            "holes_near_object_mean": {k: {"mean": m, "episodes": n} for k, (m, n) in means.items()}, "episodes": rows}
 
 
 @torch.no_grad()
@@ -156,7 +222,7 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
 
 def parse_args(argv: Sequence[str]) -> dict:
     a = parse_kv(argv, {"task": "peg-insert-side-v3", "layouts": "5", "steps": "10,40,70", "size": "64", "fill_gaps": "false",
-                        "out": ""})
+                        "out": "", "cells": "", "region": "fixed", "radius": "5"})
     from argus_bench.metaworld.tasks import TASKS
 
     if a["task"] not in TASKS:
@@ -166,12 +232,28 @@ def parse_args(argv: Sequence[str]) -> dict:
         raise ValueError(f"steps must be expert steps >= 0; got {a['steps']!r}")
     if not steps:
         raise ValueError("steps must list at least one expert step (e.g. 10,40,70); got none")
+    cells = to_list("cells", a["cells"])
+    missing = [c for c in cells if not Path(c).is_file()]
+    if missing:
+        raise ValueError(f"cells must be result files (results/metaworld/<task>/<regime>/<method>/seed<S>.json); not found: {missing}")
+    if a["region"] not in SETTINGS:
+        raise ValueError(f"region must be one of {list(SETTINGS)}; got {a['region']!r}")
+    radius = to_float("radius", a["radius"])
+    if radius <= 0:
+        raise ValueError(f"radius must be > 0 px; got {a['radius']!r}")
     return {"task": a["task"], "layouts": to_int("layouts", a["layouts"], 1), "steps": steps, "size": to_int("size", a["size"], 16),
-            "fill_gaps": to_bool("fill_gaps", a["fill_gaps"]), "out": a["out"] or f"results/diagnosis/metaworld/{a['task']}"}
+            "fill_gaps": to_bool("fill_gaps", a["fill_gaps"]), "out": a["out"] or f"results/diagnosis/metaworld/{a['task']}",
+            "cells": cells, "region": a["region"], "radius": radius}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict) -> None:
+        if a["cells"]:
+            text = json.dumps(_episodes(a["task"], a["cells"], a["region"], a["steps"], a["size"], a["radius"]), indent=1)
+            Path(a["out"]).mkdir(parents=True, exist_ok=True)
+            atomic_write_text(text + "\n", Path(a["out"]) / "episodes.json")
+            print(text)
+            return
         summary, grid = _views(a["task"], a["layouts"], a["steps"], a["size"], a["fill_gaps"])
         out = Path(a["out"])
         out.mkdir(parents=True, exist_ok=True)

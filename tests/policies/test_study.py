@@ -317,6 +317,31 @@ def test_keypoint_probe_zeroes_only_kyc_rays(bench_dataset_root, tmp_path, one_t
     assert len(lines) == 1 and re.fullmatch(r"camera 0: keypoint spread [\d.]+", lines[0]), lines
 
 
+def test_metaworld_views_holes_near_counts_uncovered_pixels(tmp_path):
+    """An 8 x 8 coverage mask with its left half empty: within 1 px of (4, 4) lie the four centres around it, two of
+    them uncovered; around (1, 1) all four are, around (7, 7) none; a point with no pixel in reach reads 0. The
+    per-episode mode refuses a cell file that is not there, an unknown region and a radius of 0, by name."""
+    import torch
+
+    from study.diagnosis.metaworld_views import holes_near, parse_args
+
+    mask = torch.ones(8, 8, dtype=torch.bool)
+    mask[:, :4] = False
+    uv = torch.tensor([[4.0, 4.0], [1.0, 1.0], [7.0, 7.0], [100.0, 100.0]], dtype=torch.float64)
+    assert holes_near(mask, uv, 1.0).tolist() == [0.5, 1.0, 0.0, 0.0]
+    assert holes_near(mask, uv[:1], 8.0).item() == pytest.approx(0.5, abs=0.05)  # a wide disc: about half of it
+    cell = tmp_path / "seed0.json"
+    cell.write_text("{}")
+    a = parse_args([f"cells={cell}", "radius=3"])
+    assert a["cells"] == [str(cell)] and a["radius"] == 3.0 and a["region"] == "fixed"
+    with pytest.raises(ValueError, match="cells must be result files"):
+        parse_args([f"cells={tmp_path / 'none.json'}"])
+    with pytest.raises(ValueError, match="region must be one of"):
+        parse_args(["region=z"])
+    with pytest.raises(ValueError, match="radius must be > 0"):
+        parse_args(["radius=0"])
+
+
 def test_metaworld_views_visibility_is_a_depth_test():
     """A camera at the origin looking down +z at a wall 1 m away: a point on the wall is seen, one behind it, behind
     the camera or outside the image is not; and the tool refuses bad arguments by name."""
