@@ -29,8 +29,8 @@ Writes ``<out>/summary.json`` and ``<out>/canonical.png`` (rows: layout 0 at eac
 
     python -m study mw-views task=<task> cells=<cell.json>[,<cell.json>] [region=fixed] [steps=0,3,...] [radius=5]
 
-With ``cells`` (result files of trained heads), the same measures are taken per evaluation *episode* instead: each
-of ``region``'s episodes in those files is reset to its own layout and cameras (its ``object_seed``, ``camera_seed``)
+With ``cells`` (result files of trained heads on ``task``), one measure is taken per evaluation *episode* instead:
+each of ``region``'s episodes in those files is reset to its own layout and cameras (its ``object_seed``, ``camera_seed``)
 and the expert is run ``steps`` actions in; beside each episode's successes in the cells it records
 ``holes_near_object``, the fraction of canonical pixels within ``radius`` px of the object that no point covers
 (what the arm's occlusion shadow leaves beside it), per step and averaged. Writes ``<out>/episodes.json``.
@@ -127,7 +127,10 @@ def _episodes(task: str, cells: list[str], region: str, steps: list[int], size: 
 
     episodes: dict[int, dict] = {}
     for c in cells:
-        for e in json.loads(Path(c).read_text())["episodes"]:
+        result = json.loads(Path(c).read_text())
+        if result.get("task") != task:
+            raise ValueError(f"cells must be results on task {task!r}; {c} is on {result.get('task')!r}")
+        for e in result["episodes"]:
             if e["region"] == region:
                 ep = episodes.setdefault(int(e["k"]), {"k": int(e["k"]), "object_seed": e["object_seed"],
                                                        "camera_seed": e["camera_seed"], "success": []})

@@ -320,7 +320,8 @@ def test_keypoint_probe_zeroes_only_kyc_rays(bench_dataset_root, tmp_path, one_t
 def test_metaworld_views_holes_near_counts_uncovered_pixels(tmp_path):
     """An 8 x 8 coverage mask with its left half empty: within 1 px of (4, 4) lie the four centres around it, two of
     them uncovered; around (1, 1) all four are, around (7, 7) none; a point with no pixel in reach reads 0. The
-    per-episode mode refuses a cell file that is not there, an unknown region and a radius of 0, by name."""
+    per-episode mode refuses a cell file that is not there or is on another task, an unknown region and a radius of
+    0, by name."""
     import torch
 
     from study.diagnosis.metaworld_views import holes_near, parse_args
@@ -340,6 +341,11 @@ def test_metaworld_views_holes_near_counts_uncovered_pixels(tmp_path):
         parse_args(["region=z"])
     with pytest.raises(ValueError, match="radius must be > 0"):
         parse_args(["radius=0"])
+    from study.diagnosis.metaworld_views import _episodes
+
+    cell.write_text(json.dumps({"task": "push-v3", "episodes": []}))
+    with pytest.raises(ValueError, match="cells must be results on task 'pick-place-v3'"):
+        _episodes("pick-place-v3", [str(cell)], "fixed", [0], 64, 5.0)
 
 
 def test_metaworld_views_visibility_is_a_depth_test():
