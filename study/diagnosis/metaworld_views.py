@@ -49,7 +49,7 @@ import torch
 from PIL import Image
 
 from argus.cli import parse_kv, run_tool, to_bool, to_float, to_int, to_list
-from argus.geometry import invert_rigid, project_points, transform_points
+from argus.geometry import invert_rigid, pixel_grid, project_points, transform_points
 from argus.io import atomic_write_text
 
 __all__ = ["holes_near", "main", "pixels_per_cm", "table_pixels_per_cm", "visible"]
@@ -106,9 +106,8 @@ def holes_near(mask: torch.Tensor, uv: torch.Tensor, radius: float) -> torch.Ten
     """The fraction of the pixels whose centres lie within ``radius`` px of each ``uv [P, 2]`` (pixel coordinates,
     centres at +0.5) that the coverage ``mask [H, W]`` (bool) leaves uncovered: ``[P]`` (0 for a point with no
     pixel in reach)."""
-    H, W = mask.shape
-    ys, xs = torch.meshgrid(torch.arange(H, dtype=uv.dtype) + 0.5, torch.arange(W, dtype=uv.dtype) + 0.5, indexing="ij")
-    near = (xs - uv[:, :1, None]) ** 2 + (ys - uv[:, 1:, None]) ** 2 <= radius ** 2  # [P, H, W]
+    grid = pixel_grid(*mask.shape, dtype=uv.dtype)  # [H, W, 2] (u, v)
+    near = ((grid - uv[:, None, None]) ** 2).sum(-1) <= radius ** 2  # [P, H, W]
     return (near & ~mask).sum((1, 2)) / near.sum((1, 2)).clamp(min=1)
 
 
@@ -116,6 +115,19 @@ def _object_uv(env, K: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
     """The task object's centre in a camera ``K [3, 3]``, ``T_world_cam [4, 4]``: ``[1, 2]`` pixels."""
     point = torch.from_numpy(np.asarray(env.task.privileged()["objects"][0], dtype=np.float64))[None]
     return project_points(_in_camera(point, T[None])[0], K.double())[0]
+
+
+def _expert_frames(env, options: dict, steps: list[int]):
+    """Reset ``env`` with ``options`` and run its scripted expert; yield ``(k, obs)`` at each expert step ``k`` of
+    ``steps`` (the env is at that step while the caller reads it), until the expert is done."""
+    obs, _ = env.reset(options=options)
+    ex = env.expert()
+    for k in range(max(steps) + 1):
+        if k in steps:
+            yield k, obs
+        if ex.done:
+            return
+        obs, *_ = env.step(ex.act())
 
 
 @torch.no_grad()
@@ -142,16 +154,12 @@ def _episodes(task: str, cells: list[str], region: str, steps: list[int], size: 
     env, layer = MetaWorldEnv(task, image_size=size), canonical_layer(task, size)
     K_c, T_c = (x[0] for x in layer.canonical.batch(1))
     for ep in episodes.values():
-        obs, _ = env.reset(options={"cameras": region, "object_seed": ep["object_seed"], "camera_seed": ep["camera_seed"]})
-        ex, holes = env.expert(), {}
-        for k in range(max(steps) + 1):
-            if k in steps:
-                img, K, T, depth = observation_tensors(obs)
-                out = layer(img, K, T, depth=depth)
-                holes[k] = float(holes_near(out.mask[0, 0] > 0.5, _object_uv(env, K_c, T_c), radius)[0])
-            if ex.done:
-                break
-            obs, *_ = env.step(ex.act())
+        holes = {}
+        options = {"cameras": region, "object_seed": ep["object_seed"], "camera_seed": ep["camera_seed"]}
+        for k, obs in _expert_frames(env, options, steps):
+            img, K, T, depth = observation_tensors(obs)
+            out = layer(img, K, T, depth=depth)
+            holes[k] = float(holes_near(out.mask[0, 0] > 0.5, _object_uv(env, K_c, T_c), radius)[0])
         ep["holes_near_object"] = holes
         ep["holes_near_object_mean"] = float(np.mean(list(holes.values())))
     env.close()
@@ -177,33 +185,28 @@ def _views(task: str, layouts: int, steps: list[int], size: int, fill_gaps: bool
     pictures: dict[tuple[int, str], np.ndarray] = {}
     for layout in range(layouts):
         for j, setting in enumerate(SETTINGS):
-            obs, _ = env.reset(options={"cameras": setting, "object_seed": layout, "camera_seed": 1000 + 10 * layout + j})
-            ex = env.expert()
-            for k in range(max(steps) + 1):
-                if k in steps:
-                    img, K, T, depth = observation_tensors(obs)
-                    out = layer(img, K, T, depth=depth)
-                    mask = out.mask[0, 0] > 0.5
-                    if setting == "fixed":  # first in SETTINGS: the reference of the other settings' IoU
-                        fixed_masks[layout, k] = mask
-                    f = fixed_masks.get((layout, k))
-                    if f is not None:
-                        ious[setting].append(float((mask & f).sum() / (mask | f).sum().clamp(min=1)))
-                    if layout == 0:
-                        pictures[k, setting] = (out.image[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
-                    p = env.task.privileged()
-                    points = torch.from_numpy(np.stack([p["objects"][0], p["goal"]]))
-                    object_seen, goal_seen = visible(points, depth[0], K[0], T[0]).any(0).tolist()  # in either camera
-                    seen[setting]["object"].append(object_seen)
-                    seen[setting]["goal"].append(goal_seen)
-                    seen[setting]["canonical"].append(bool(visible(points[:1], out.depth[0], K_c, T_c)[0, 0]))
-                    scale[setting]["canonical"].append(float(pixels_per_cm(points[:1], K_c, T_c)[0, 0]))
-                    scale[setting]["inputs"].append(float(pixels_per_cm(points[:1], K[0], T[0]).max()))
-                    scale[setting]["table_canonical"].append(float(table_pixels_per_cm(points[:1], K_c, T_c).min()))
-                    scale[setting]["table_inputs"].append(float(table_pixels_per_cm(points[:1], K[0], T[0]).amax(0).min()))
-                if ex.done:
-                    break
-                obs, *_ = env.step(ex.act())
+            options = {"cameras": setting, "object_seed": layout, "camera_seed": 1000 + 10 * layout + j}
+            for k, obs in _expert_frames(env, options, steps):
+                img, K, T, depth = observation_tensors(obs)
+                out = layer(img, K, T, depth=depth)
+                mask = out.mask[0, 0] > 0.5
+                if setting == "fixed":  # first in SETTINGS: the reference of the other settings' IoU
+                    fixed_masks[layout, k] = mask
+                f = fixed_masks.get((layout, k))
+                if f is not None:
+                    ious[setting].append(float((mask & f).sum() / (mask | f).sum().clamp(min=1)))
+                if layout == 0:
+                    pictures[k, setting] = (out.image[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
+                p = env.task.privileged()
+                points = torch.from_numpy(np.stack([p["objects"][0], p["goal"]]))
+                object_seen, goal_seen = visible(points, depth[0], K[0], T[0]).any(0).tolist()  # in either camera
+                seen[setting]["object"].append(object_seen)
+                seen[setting]["goal"].append(goal_seen)
+                seen[setting]["canonical"].append(bool(visible(points[:1], out.depth[0], K_c, T_c)[0, 0]))
+                scale[setting]["canonical"].append(float(pixels_per_cm(points[:1], K_c, T_c)[0, 0]))
+                scale[setting]["inputs"].append(float(pixels_per_cm(points[:1], K[0], T[0]).max()))
+                scale[setting]["table_canonical"].append(float(table_pixels_per_cm(points[:1], K_c, T_c).min()))
+                scale[setting]["table_inputs"].append(float(table_pixels_per_cm(points[:1], K[0], T[0]).amax(0).min()))
     env.close()
     summary = {"task": task, "layouts": layouts, "steps": steps, "size": size, "fill_gaps": fill_gaps, "per_setting": {}}
     for s in SETTINGS:
@@ -251,18 +254,18 @@ def parse_args(argv: Sequence[str]) -> dict:
 
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict) -> None:
-        if a["cells"]:
-            text = json.dumps(_episodes(a["task"], a["cells"], a["region"], a["steps"], a["size"], a["radius"]), indent=1)
-            Path(a["out"]).mkdir(parents=True, exist_ok=True)
-            atomic_write_text(text + "\n", Path(a["out"]) / "episodes.json")
-            print(text)
-            return
-        summary, grid = _views(a["task"], a["layouts"], a["steps"], a["size"], a["fill_gaps"])
         out = Path(a["out"])
+        if a["cells"]:
+            summary = _episodes(a["task"], a["cells"], a["region"], a["steps"], a["size"], a["radius"])
+            grid, name = None, "episodes.json"
+        else:
+            summary, grid = _views(a["task"], a["layouts"], a["steps"], a["size"], a["fill_gaps"])
+            name = "summary.json"
         out.mkdir(parents=True, exist_ok=True)
         text = json.dumps(summary, indent=1)
-        atomic_write_text(text + "\n", out / "summary.json")
-        grid.resize((grid.width * 2, grid.height * 2), Image.NEAREST).save(out / "canonical.png")
+        atomic_write_text(text + "\n", out / name)
+        if grid is not None:
+            grid.resize((grid.width * 2, grid.height * 2), Image.NEAREST).save(out / "canonical.png")
         print(text)
 
     return run_tool(argv, parse_args, body, __doc__)
