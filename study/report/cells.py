@@ -103,6 +103,7 @@ class MethodRow:
     train_minutes: float | None
     steps: int | None
     mean_ci: tuple[float, float] = (float("nan"), float("nan"))  # 95% interval over seeds and layouts (%): mean_interval
+    seed_means: tuple[float, ...] = ()  # each seed's own mean over (a)-(e) (%), in the order of ``seeds``
 
 
 BOOTSTRAP_DRAWS = 4000
@@ -169,6 +170,7 @@ def summarise(cells: Sequence[Cell]) -> list[MethodRow]:
         in_five = [r for r in REGIONS if r in rates]
         ci = mean_interval(np.array([[c.result.successes[r] for r in in_five] for c in cs]), k) \
             if in_five and all(c.result.episodes_per_region == k for c in cs) else (float("nan"), float("nan"))
+        seed_means = tuple(float(np.mean([c.result.rates()[r] for r in in_five])) for c in cs) if in_five else ()
         mins = [c.result.timing.get("train_seconds") for c in cs]
         steps = {c.result.timing.get("step") for c in cs}
         rows.append(MethodRow(
@@ -176,7 +178,7 @@ def summarise(cells: Sequence[Cell]) -> list[MethodRow]:
             float(five.std(ddof=1) / math.sqrt(len(five))) if len(five) > 1 else 0.0,
             int(cs[0].result.episodes_per_region),
             float(np.mean(mins)) / 60 if all(v is not None for v in mins) else None,
-            steps.pop() if len(steps) == 1 else None, ci,
+            steps.pop() if len(steps) == 1 else None, ci, seed_means,
         ))
     return rows
 

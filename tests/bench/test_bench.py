@@ -585,7 +585,8 @@ def test_study_report_averages_seeds_and_regions(tmp_path):
     md = study_markdown(cells)
     # region (a): (8 + 10) / 2 = 9.0; mean over (a)-(e) of seed-averaged rates: (90+70+50+30+10)/5 = 50
     # the 95% interval: Wilson at the effective episodes (bootstrap over seeds, then layouts); one seed: its pooled count
-    assert "| DP + ARGUS (canonical view) | 0,1 | 10/10 | 9/10 | 7/10 | 5/10 | 3/10 | 1/10 | 50 ± 14 | 35–65 | 3500 steps, 20 min |" in md
+    # seeds column: each seed's own mean over (a)-(e), (8+6+4+2+0)/5 = 40% and (10+8+6+4+2)/5 = 60%
+    assert "| DP + ARGUS (canonical view) | 0,1 (40, 60) | 10/10 | 9/10 | 7/10 | 5/10 | 3/10 | 1/10 | 50 ± 14 | 35–65 | 3500 steps, 20 min |" in md
     assert "| DP (raw cameras) | 0 | – | 5/10 | 0/10 | 0/10 | 0/10 | 0/10 | 10 ± 10 | 4–21 | – |" in md
     assert "counts seeds and layouts" in md
     assert md.index("DP + ARGUS") < md.index("DP (raw cameras)") and "commit abc123" in md
