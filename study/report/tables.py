@@ -83,7 +83,7 @@ INTERVAL_NOTE = ("The 95% interval of the mean over (a)-(e) counts seeds and lay
 
 
 def _seeds(r: MethodRow) -> str:
-    """``0,1,2 (76, 64, 70)``: the seeds and, with more than one, each one's mean, so the spread between trained
+    """``0,1,2 (76, 70, 64)``: the seeds and, with more than one, each one's mean, so the spread between trained
     policies stands beside the interval that pools them."""
     seeds = ",".join(map(str, r.seeds))
     if len(r.seeds) < 2 or len(r.seed_means) != len(r.seeds):
