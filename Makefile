@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench vggt-bench vggt-bench-data vggt-bench-mixed-data vggt-bench-mixed vggt-bench-eq1 clean
+.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench vggt-bench vggt-bench-data vggt-bench-mixed-data vggt-bench-mixed vggt-bench-mixed-ft vggt-bench-eq1 clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs);
 # FFmpeg's libraries let torchcodec load (LeRobot's video datasets decode fast; no traceback on import).
@@ -104,6 +104,13 @@ vggt-bench-mixed: vggt-bench-mixed-data
 	$(PY) -m training.vggt.train vggt_experiment=bench_calib_mixed resume=true
 	rm -rf checkpoints/vggt_bench_calib_mixed && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib_mixed/export checkpoints/vggt_bench_calib_mixed
 	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib_mixed out=results/vggt_bench/canonical_calib_mixed.json figure=docs/vggt_bench_calib_mixed.png
+
+## The same, warm-started from the committed equation-1 model (4000 steps, 26 min on 1 core): its depth shape stays
+## (0.055 AbsRel at each view's best scale), its scale does not improve; results/vggt_bench/canonical_calib_mixed_ft.json.
+vggt-bench-mixed-ft: vggt-bench-mixed-data
+	$(PY) -m training.vggt.train vggt_experiment=bench_calib_mixed_ft resume=true
+	rm -rf checkpoints/vggt_bench_calib_mixed_ft && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib_mixed_ft/export checkpoints/vggt_bench_calib_mixed_ft
+	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib_mixed_ft out=results/vggt_bench/canonical_calib_mixed_ft.json figure=docs/vggt_bench_calib_mixed_ft.png
 
 ## The committed equation-1 model (checkpoints/vggt_bench/, which committed results name), as it was trained.
 vggt-bench-eq1: vggt-bench-data
