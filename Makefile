@@ -86,12 +86,19 @@ vggt-bench-data: $(STAMP)
 	$(PY) -m argus_bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_diverse_repose4_cpu64 $(VGGT_DATA)
 	$(PY) -m argus_bench.generate task=stack episodes=200 root=data/vggt_stack_diverse_repose4_cpu64 $(VGGT_DATA)
 
+## $(call vggt-bench-model,<vggt_experiment>): train it (resumable: run again to go on), copy its export to
+## checkpoints/vggt_<experiment>/, and compare its canonical views with sensor depth's
+## (results/vggt_bench/canonical_<experiment without bench_>.json, docs/vggt_<experiment>.png).
+define vggt-bench-model
+$(PY) -m training.vggt.train vggt_experiment=$(1) resume=true
+rm -rf checkpoints/vggt_$(1) && mkdir -p checkpoints && cp -r outputs/vggt_$(1)/export checkpoints/vggt_$(1)
+$(PY) -m study reconstruction weights=checkpoints/vggt_$(1) out=results/vggt_bench/canonical_$(patsubst bench_%,%,$(1)).json figure=docs/vggt_$(1).png
+endef
+
 ## The benchmark VGGT, calibration-conditioned (the known cameras through a zero-initialised adapter; depth in
 ## units of the known baseline): checkpoints/vggt_bench_calib/. Resumable: run it again to go on.
 vggt-bench: vggt-bench-data
-	$(PY) -m training.vggt.train vggt_experiment=bench_calib resume=true
-	rm -rf checkpoints/vggt_bench_calib && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib/export checkpoints/vggt_bench_calib
-	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib out=results/vggt_bench/canonical_calib.json figure=docs/vggt_bench_calib.png
+	$(call vggt-bench-model,bench_calib)
 
 ## Region-sized camera pairs anywhere on the band (about 11 min), for the calibrated model trained on both kinds of pair.
 vggt-bench-mixed-data: vggt-bench-data
@@ -101,16 +108,12 @@ vggt-bench-mixed-data: vggt-bench-data
 ## The calibrated benchmark VGGT on band + region-sized pairs (73 min on 1 core): checkpoints/vggt_bench_calib_mixed,
 ## results/vggt_bench/canonical_calib_mixed.json; the study row dp_argus_vggt_calib_mixed uses it.
 vggt-bench-mixed: vggt-bench-mixed-data
-	$(PY) -m training.vggt.train vggt_experiment=bench_calib_mixed resume=true
-	rm -rf checkpoints/vggt_bench_calib_mixed && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib_mixed/export checkpoints/vggt_bench_calib_mixed
-	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib_mixed out=results/vggt_bench/canonical_calib_mixed.json figure=docs/vggt_bench_calib_mixed.png
+	$(call vggt-bench-model,bench_calib_mixed)
 
 ## The same, warm-started from the committed equation-1 model (4000 steps, 26 min on 1 core): its depth shape stays
 ## (0.055 AbsRel at each view's best scale), its scale does not improve; results/vggt_bench/canonical_calib_mixed_ft.json.
 vggt-bench-mixed-ft: vggt-bench-mixed-data
-	$(PY) -m training.vggt.train vggt_experiment=bench_calib_mixed_ft resume=true
-	rm -rf checkpoints/vggt_bench_calib_mixed_ft && mkdir -p checkpoints && cp -r outputs/vggt_bench_calib_mixed_ft/export checkpoints/vggt_bench_calib_mixed_ft
-	$(PY) -m study reconstruction weights=checkpoints/vggt_bench_calib_mixed_ft out=results/vggt_bench/canonical_calib_mixed_ft.json figure=docs/vggt_bench_calib_mixed_ft.png
+	$(call vggt-bench-model,bench_calib_mixed_ft)
 
 ## The committed equation-1 model (checkpoints/vggt_bench/, which committed results name), as it was trained.
 vggt-bench-eq1: vggt-bench-data
