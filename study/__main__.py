@@ -21,6 +21,7 @@ TOOLS: dict[str, tuple[str, str]] = {
     "figures": ("study.figures", "the protocol figure: the five camera regions and sample views"),
     "stem-probe": ("study.diagnosis.stem_probe", "KYC diagnosis: the stem convolution's RGB and ray responses"),
     "mw-views": ("study.diagnosis.metaworld_views", "Meta-World diagnosis: canonical coverage and visibility per region"),
+    "grasp-probe": ("study.diagnosis.grasp_probe", "Meta-World diagnosis: where a head closes its gripper against the object"),
 }
 """tool -> (module with ``main(argv)``, one line on what it does)."""
 

@@ -209,7 +209,8 @@ def test_a_row_file_without_its_block_or_name_is_refused(tmp_path):
 
 BAD_VALUES = {"run": ["seeds=x"], "report": ["study", "results_dir=/nonexistent/results"],
               "offline": ["checkpoint=x.pt", "root=y", "frames=many"], "reconstruction": ["layouts=many"],
-              "figures": ["task=fly"], "stem-probe": ["frames=0"], "mw-views": ["layouts=0"]}
+              "figures": ["task=fly"], "stem-probe": ["frames=0"], "mw-views": ["layouts=0"],
+              "grasp-probe": ["expert=true", "task=fly"]}
 
 
 @pytest.mark.parametrize("tool", sorted(BAD_VALUES))
@@ -234,7 +235,8 @@ def test_python_m_study_lists_the_tools_and_the_module_spellings_still_run(monke
     listed = subprocess.run([sys.executable, "-m", "study"], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert listed.returncode == 0 and [ln.split()[0] for ln in listed.stdout.splitlines()[2:]] == list(TOOLS)
     assert study_main(["nope"]) == 2
-    assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe, mw-views; " \
+    assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe, mw-views, " \
+        "grasp-probe; " \
         "got 'nope' (python -m study lists them)\n"
     monkeypatch.setattr(sys, "argv", ["study.report", "colour=red"])  # python -m study.report colour=red: a thin alias
     with pytest.raises(SystemExit) as e:
@@ -346,6 +348,58 @@ def test_metaworld_views_holes_near_counts_uncovered_pixels(tmp_path):
     cell.write_text(json.dumps({"task": "push-v3", "episodes": []}))
     with pytest.raises(ValueError, match="cells must be results on task 'pick-place-v3'"):
         _episodes("pick-place-v3", [str(cell)], "fixed", [0], 64, 5.0)
+
+
+def test_grasp_map_recovers_a_known_affine_map_and_refuses_too_few_points():
+    """Hands at ``0.5 x`` the object's displacement plus a 2 cm offset along y: the fit gives A = 0.5 I, b = (0, 0.02)
+    and no residual; a head that always goes to one point gives A = 0, b = that point; collinear or two positions
+    cannot fix a 2-D map and are refused by name, as are mismatched shapes."""
+    import numpy as np
+
+    from study.diagnosis.grasp_probe import fit_grasp_map
+
+    obj = np.array([[0.0, 0.6], [0.05, 0.62], [-0.03, 0.58], [0.02, 0.65], [0.04, 0.57]])
+    hand = 0.5 * obj + np.array([0.0, 0.02])
+    fit = fit_grasp_map(obj, hand)
+    assert np.allclose(fit["A"], 0.5 * np.eye(2)) and np.allclose(fit["b"], [0.0, 0.02]) and fit["residual_rms_cm"] < 1e-9
+    still = fit_grasp_map(obj, np.tile([0.01, 0.7], (5, 1)))
+    assert np.allclose(still["A"], 0, atol=1e-12) and np.allclose(still["b"], [0.01, 0.7]) and still["n"] == 5
+    with pytest.raises(ValueError, match="non-collinear"):
+        fit_grasp_map(obj[:2], hand[:2])
+    with pytest.raises(ValueError, match="non-collinear"):
+        fit_grasp_map(np.c_[obj[:, 0], obj[:, 0]], hand)
+    with pytest.raises(ValueError, match=r"must both be \[N, 2\]"):
+        fit_grasp_map(obj, hand[:, :1])
+
+
+def test_grasp_probe_refuses_bad_arguments_by_name():
+    from study.diagnosis.grasp_probe import parse_args
+
+    with pytest.raises(ValueError, match="give checkpoint=.* or expert=true"):
+        parse_args([])
+    with pytest.raises(ValueError, match="give checkpoint=.* or expert=true"):
+        parse_args(["checkpoint=x.pt", "expert=true", "task=push-v3"])
+    with pytest.raises(ValueError, match="task must be a Meta-World task"):
+        parse_args(["expert=true", "task=pick_place"])
+    with pytest.raises(ValueError, match="region must be one of"):
+        parse_args(["expert=true", "task=push-v3", "region=z"])
+    with pytest.raises(ValueError, match="layouts must be"):
+        parse_args(["expert=true", "task=push-v3", "layouts=2"])
+
+
+def test_grasp_probe_finds_the_expert_grasping_where_the_puck_is():
+    """The scripted expert through the probe's closed loop on six pick-place-v3 layouts: it closes on every one,
+    within 1.5 cm of the puck in x-y (its own tolerance), lifts every puck, and its grasp follows the puck's
+    displacement (A near the identity)."""
+    import numpy as np
+
+    from study.diagnosis.grasp_probe import probe
+
+    res = probe({"expert": True, "task": "pick-place-v3", "checkpoint": "", "region": "fixed", "layouts": 6, "seed": 0,
+                 "max_steps": 25, "out": "", "use_ema": True})
+    assert res["closed"] == 6 and res["lifted"] == 1.0 and res["offset_cm"]["rms"] < 1.5
+    assert np.allclose(res["map"]["A"], np.eye(2), atol=0.2), res["map"]
+    assert [r["k"] for r in res["rows"]] == list(range(6)) and all(r["grasp_step"] is not None for r in res["rows"])
 
 
 def test_metaworld_views_visibility_is_a_depth_test():
