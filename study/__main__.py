@@ -22,6 +22,7 @@ TOOLS: dict[str, tuple[str, str]] = {
     "stem-probe": ("study.diagnosis.stem_probe", "KYC diagnosis: the stem convolution's RGB and ray responses"),
     "mw-views": ("study.diagnosis.metaworld_views", "Meta-World diagnosis: canonical coverage and visibility per region"),
     "grasp-probe": ("study.diagnosis.grasp_probe", "Meta-World diagnosis: where a head closes its gripper against the object"),
+    "position-probe": ("study.diagnosis.position_probe", "Meta-World diagnosis: how much of the object's position a head's input holds"),
 }
 """tool -> (module with ``main(argv)``, one line on what it does)."""
 

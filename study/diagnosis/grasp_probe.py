@@ -1,7 +1,7 @@
 """Meta-World diagnosis: where a head closes its gripper, against where the object is.
 
     python -m study grasp-probe checkpoint=<run>/checkpoints/last.pt [region=fixed] [layouts=40] [seed=0] \\
-        [max_steps=40] [out=FILE]
+        [max_steps=40] [starts=eval|train] [out=FILE]
     python -m study grasp-probe expert=true task=<metaworld task> [same]      (the scripted expert: the reference)
 
 A missed grasp (the gripper closed beside the object) can be a head that reads the object's position from the image
@@ -13,21 +13,24 @@ recorded. Over the layouts the object's table position varies (a few centimetres
 ``hand_xy = A @ object_xy + b`` (:func:`fit_grasp_map`) says how much of the object's displacement the grasp
 follows: ``A = I`` for a head that reads it, ``A = 0`` for one that ignores it (then ``b`` is where it always goes).
 Also the offset ``hand - object`` (mean and RMS, cm) and whether the object was lifted 2 cm by ``max_steps``.
-Writes ``out`` (JSON) when given and prints it.
+``starts=train`` (a checkpoint only) rolls out from the head's first ``layouts`` training demonstrations instead
+(layout and cameras reset from the seeds its dataset recorded, ``region`` unused): a head that follows the object
+there but not on held-out layouts has learned its layouts, one that does not follow it on either has not learned
+to read it. Writes ``out`` (JSON) when given and prints it.
 """
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from argus.cli import parse_kv, run_tool, to_bool, to_int
-from argus.io import atomic_write_text
+from argus.cli import parse_kv, to_bool, to_int
+from study.diagnosis import json_probe_main
 
 __all__ = ["fit_grasp_map", "grasp_rollouts", "main"]
 
@@ -53,18 +56,49 @@ def fit_grasp_map(obj_xy: np.ndarray, hand_xy: np.ndarray) -> dict[str, Any]:
 
 
 @torch.no_grad()
-def grasp_rollouts(policy: Any, envs: Sequence[Any], region: str, seed: int, max_steps: int, device: str = "cpu") -> list[dict]:
-    """Roll ``policy`` out on ``len(envs)`` evaluation layouts of ``region`` together (row k = layout k) for at most
-    ``max_steps`` steps; per layout the hand and object at its first closing step (``None`` if it never closes),
-    the object's rise by the end, and whether the task succeeded."""
-    from argus_bench.evaluate import _actions_to_numpy, _reset_policy, eval_seeds, to_policy_observation
+def eval_starts(seed: int, region: str, n: int) -> list[dict[str, Any]]:
+    """The first ``n`` evaluation layouts of ``region`` (episode k of a cell is start k): ``reset`` keyword
+    arguments and the policy's sampling seed, as the evaluation loop draws them."""
+    from argus_bench.evaluate import eval_seeds
 
-    plan = [eval_seeds(seed, region, k) for k in range(len(envs))]
-    obs = [e.reset(options={"cameras": region, "object_seed": so, "camera_seed": sc})[0] for e, (so, sc) in zip(envs, plan)]
-    _reset_policy(policy, [int(np.random.SeedSequence([so, sc]).generate_state(1)[0]) for so, sc in plan])
+    out = []
+    for k in range(n):
+        so, sc = eval_seeds(seed, region, k)
+        out.append({"reset": {"options": {"cameras": region, "object_seed": so, "camera_seed": sc}}, "object_seed": so,
+                    "noise_seed": int(np.random.SeedSequence([so, sc]).generate_state(1)[0])})
+    return out
+
+
+def train_starts(root: str | Path, n: int) -> list[dict[str, Any]]:
+    """The starts of the first ``n`` demonstrations of the dataset at ``root``: each was recorded from
+    ``reset(seed=s, options={"cameras": regime})`` with its recorded seed ``s`` (``argus_bench.dataset``)."""
+    from argus_bench.dataset import read_marker
+
+    marker = read_marker(root)
+    if marker is None:
+        raise ValueError(f"starts=train needs the head's training dataset at {str(root)!r} (its meta/argus_bench.json); "
+                         "it is missing or incomplete: regenerate it with the checkpoint's train.py command")
+    episodes, regime = marker["episodes"], marker["config"]["regime"]
+    if len(episodes) < n:
+        raise ValueError(f"layouts must be at most the dataset's {len(episodes)} demonstrations with starts=train; got {n}")
+    return [{"reset": {"seed": int(e["seed"]), "options": {"cameras": regime}}, "object_seed": int(e["seed"]),
+             "noise_seed": int(e["seed"])} for e in episodes[:n]]
+
+
+def grasp_rollouts(policy: Any, envs: Sequence[Any], starts: Sequence[dict[str, Any]], max_steps: int,
+                   device: str = "cpu") -> list[dict]:
+    """Roll ``policy`` out from ``starts`` (:func:`eval_starts` or :func:`train_starts`, one per env; row k = start k)
+    together for at most ``max_steps`` steps; per start the hand and object at its first closing step (``None`` if it
+    never closes), the object's rise by the end, and whether the task succeeded."""
+    from argus_bench.evaluate import _actions_to_numpy, _reset_policy, to_policy_observation
+
+    if len(starts) != len(envs):
+        raise ValueError(f"starts must have one entry per env ({len(envs)}); got {len(starts)}")
+    obs = [e.reset(**s["reset"])[0] for e, s in zip(envs, starts)]
+    _reset_policy(policy, [s["noise_seed"] for s in starts])
     start = [e.task.privileged()["objects"][0].copy() for e in envs]
-    rows = [{"k": k, "object_seed": so, "grasp_step": None, "hand": None, "object": None, "success": False}
-            for k, (so, _) in enumerate(plan)]
+    rows = [{"k": k, "object_seed": s["object_seed"], "grasp_step": None, "hand": None, "object": None, "success": False}
+            for k, s in enumerate(starts)]
     done = [False] * len(envs)
     for t in range(max_steps):
         if all(done):
@@ -108,7 +142,7 @@ def _rms(offsets: list[np.ndarray]) -> float | None:
 
 
 ARGS = {"checkpoint": "", "expert": "false", "task": "", "region": "fixed", "layouts": "40", "seed": "0", "max_steps": "40",
-        "out": "", "use_ema": "true"}
+        "out": "", "use_ema": "true", "starts": "eval"}
 
 
 def parse_args(argv: Sequence[str]) -> dict[str, Any]:
@@ -126,9 +160,13 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
             raise ValueError(f"task must be a Meta-World task {list(TASKS)} with expert=true; got {a['task']!r}")
     if a["region"] not in EVAL_CAMERAS:
         raise ValueError(f"region must be one of {list(EVAL_CAMERAS)}; got {a['region']!r}")
+    if a["starts"] not in ("eval", "train") or (a["starts"] == "train" and expert):
+        raise ValueError(f"starts must be 'eval' or, with checkpoint=, 'train' (its training demonstrations); got "
+                         f"starts={a['starts']!r}{' with expert=true' if expert else ''}")
     return {"checkpoint": a["checkpoint"], "expert": expert, "task": a["task"], "region": a["region"],
             "layouts": to_int("layouts", a["layouts"], 3), "seed": to_int("seed", a["seed"]),
-            "max_steps": to_int("max_steps", a["max_steps"], 1), "out": a["out"], "use_ema": to_bool("use_ema", a["use_ema"])}
+            "max_steps": to_int("max_steps", a["max_steps"], 1), "out": a["out"], "use_ema": to_bool("use_ema", a["use_ema"]),
+            "starts": a["starts"]}
 
 
 def probe(a: dict[str, Any]) -> dict[str, Any]:
@@ -149,9 +187,16 @@ def probe(a: dict[str, Any]) -> dict[str, Any]:
             raise ValueError(f"task must be the checkpoint's training task {task!r} (or left out); got {a['task']!r}")
         meta.update(policy=portable_path(a["checkpoint"]), step=int(ckpt["step"]), train_seed=ckpt["config"].get("seed"),
                     method=ckpt["config"].get("method"), regime=ckpt["config"]["dataset"].get("regime"))
+    if a["starts"] == "train":
+        root = ckpt["config"]["dataset"]["root"]
+        starts = train_starts(root, a["layouts"])
+        meta.update(starts="train", dataset=portable_path(root))
+        del meta["region"], meta["seed"]
+    else:
+        starts = eval_starts(a["seed"], a["region"], a["layouts"])
     envs = [make_env(task, image_size=size) for _ in range(a["layouts"])]
     try:
-        rows = grasp_rollouts(policy or ExpertPolicy(envs), envs, a["region"], a["seed"], a["max_steps"])
+        rows = grasp_rollouts(policy or ExpertPolicy(envs), envs, starts, a["max_steps"])
     finally:
         for e in envs:
             e.close()
@@ -159,14 +204,7 @@ def probe(a: dict[str, Any]) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    def body(a: dict[str, Any]) -> None:
-        res = probe(a)
-        text = json.dumps(res, indent=1)
-        if a["out"]:
-            atomic_write_text(text + "\n", a["out"])
-        print(text)
-
-    return run_tool(argv, parse_args, body, __doc__)
+    return json_probe_main(argv, parse_args, probe, __doc__)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 from conftest import REPO, compose_train
 
 from study.grid import StudyCell, curve_file, grid, main, run_curves, run_study
@@ -27,6 +28,7 @@ OLD_ROWS = {
     "dp_argus_erase": ("policy=dp", "preprocess=argus", "policy.augment_erase=0.5"),  # new in issue 23
     "dp_argus_obs2": ("policy=dp", "preprocess=argus", "policy.n_obs_steps=2"),  # new in issue 23
     "dp_argus_fill": ("policy=dp", "preprocess=argus", "+preprocess.layer.fill_gaps=true", "+preprocess.layer.max_radius=2.0"),
+    "dp_argus_no_crop": ("policy=dp", "preprocess=argus", "policy.crop_ratio=1.0"),  # issue 22: the wall task's grasps
     "dp_kyc_faithful": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized"),  # issue 23
     "dp_kyc_ray_scaled": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized",  # issue 23
                           "preprocess.ray_scale=0.1"),
@@ -210,7 +212,7 @@ def test_a_row_file_without_its_block_or_name_is_refused(tmp_path):
 BAD_VALUES = {"run": ["seeds=x"], "report": ["study", "results_dir=/nonexistent/results"],
               "offline": ["checkpoint=x.pt", "root=y", "frames=many"], "reconstruction": ["layouts=many"],
               "figures": ["task=fly"], "stem-probe": ["frames=0"], "mw-views": ["layouts=0"],
-              "grasp-probe": ["expert=true", "task=fly"]}
+              "grasp-probe": ["expert=true", "task=fly"], "position-probe": ["method=dp_argus", "task=fly"]}
 
 
 @pytest.mark.parametrize("tool", sorted(BAD_VALUES))
@@ -236,7 +238,7 @@ def test_python_m_study_lists_the_tools_and_the_module_spellings_still_run(monke
     assert listed.returncode == 0 and [ln.split()[0] for ln in listed.stdout.splitlines()[2:]] == list(TOOLS)
     assert study_main(["nope"]) == 2
     assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe, mw-views, " \
-        "grasp-probe; " \
+        "grasp-probe, position-probe; " \
         "got 'nope' (python -m study lists them)\n"
     monkeypatch.setattr(sys, "argv", ["study.report", "colour=red"])  # python -m study.report colour=red: a thin alias
     with pytest.raises(SystemExit) as e:
@@ -385,6 +387,141 @@ def test_grasp_probe_refuses_bad_arguments_by_name():
         parse_args(["expert=true", "task=push-v3", "region=z"])
     with pytest.raises(ValueError, match="layouts must be"):
         parse_args(["expert=true", "task=push-v3", "layouts=2"])
+    with pytest.raises(ValueError, match="starts must be 'eval' or, with checkpoint=, 'train'.*with expert=true"):
+        parse_args(["expert=true", "task=push-v3", "starts=train"])
+    with pytest.raises(ValueError, match="starts must be"):
+        parse_args(["checkpoint=x.pt", "starts=held_out"])
+
+
+def test_grasp_probe_train_starts_are_the_recorded_demonstrations(tmp_path):
+    """``starts=train`` resets to each recorded demonstration's seed under the dataset's regime (as
+    ``record_demo`` did), so the first frame it sees is the demonstration's first frame; a dataset without its
+    marker, or fewer demonstrations than asked for, is refused by name."""
+    import numpy as np
+
+    from argus_bench.generate import parse_args as gen_args
+    from argus_bench.metaworld.dataset import generate
+    from argus_bench.metaworld.env import MetaWorldEnv
+    from study.diagnosis.grasp_probe import eval_starts, train_starts
+
+    root = tmp_path / "ds"
+    summary = generate(gen_args(["benchmark=metaworld", "task=pick-place-v3", "regime=fixed", "episodes=2", f"root={root}",
+                                 "image_size=32", "seed=3", "workers=0", "progress=false"]))
+    starts = train_starts(root, 2)
+    assert [s["reset"] for s in starts] == [{"seed": e["seed"], "options": {"cameras": "fixed"}} for e in summary["episodes"]]
+    from argus_bench.dataset import load_dataset
+
+    ds, env = load_dataset(root), MetaWorldEnv("pick-place-v3", image_size=32)
+    for ep, s in zip(summary["episodes"], starts):
+        obs, _ = env.reset(**s["reset"])
+        first = ds[int(ds.meta.episodes[ep["episode"]]["dataset_from_index"])]["observation.images.cam0"]
+        np.testing.assert_array_equal((first.permute(1, 2, 0) * 255).round().byte().numpy(), obs["observation.images.cam0"])
+    env.close()
+    assert len({s["reset"]["options"]["object_seed"] for s in eval_starts(0, "a", 3)}) == 3
+    with pytest.raises(ValueError, match="at most the dataset's 2 demonstrations"):
+        train_starts(root, 3)
+    with pytest.raises(ValueError, match="starts=train needs the head's training dataset at .*nowhere"):
+        train_starts(tmp_path / "nowhere", 1)
+
+
+def test_position_probe_refuses_bad_arguments_by_name():
+    from study.diagnosis.position_probe import parse_args
+
+    for argv in ([], ["checkpoint=x.pt", "method=dp_argus", "task=push-v3"]):
+        with pytest.raises(ValueError, match="give checkpoint=.* or method=.*one of them"):
+            parse_args(argv)
+    with pytest.raises(ValueError, match="method must be a study row"):
+        parse_args(["method=dp_nothing", "task=push-v3"])
+    with pytest.raises(ValueError, match="task must be a Meta-World task"):
+        parse_args(["method=dp_argus", "task=pick_place"])
+    with pytest.raises(ValueError, match="region must be one of"):
+        parse_args(["method=dp_argus", "task=push-v3", "region=z"])
+    with pytest.raises(ValueError, match="layouts must be"):
+        parse_args(["method=dp_argus", "task=push-v3", "layouts=2"])
+    with pytest.raises(ValueError, match="fresh=false leaves nothing to probe without checkpoint="):
+        parse_args(["method=dp_argus", "task=push-v3", "fresh=false"])
+    assert parse_args(["method=dp_argus", "task=push-v3", "steps=5"])["steps"] == 5
+
+
+class _KeypointEncoder(torch.nn.Module):
+    """What the probe uses of LeRobot's DiffusionRgbEncoder, small: ``do_crop``, a random crop in training and
+    ``center_crop`` otherwise, a convolution and a spatial softmax (keypoints in crop coordinates)."""
+
+    def __init__(self, crop: int) -> None:
+        import kornia.augmentation as KA
+        from lerobot.policies.diffusion.modeling_diffusion import SpatialSoftmax
+
+        super().__init__()
+        self.do_crop, self.maybe_random_crop, self.center_crop = True, KA.RandomCrop((crop, crop)), KA.CenterCrop((crop, crop))
+        self.conv, self.pool = torch.nn.Conv2d(3, 4, 3, padding=1), SpatialSoftmax((4, crop, crop), num_kp=4)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = (self.maybe_random_crop if self.training else self.center_crop)(x)
+        return 10.0 * self.pool(20.0 * self.conv(x)).flatten(1)  # a sharp softmax; features of order 1 per pixel
+
+
+def _blobs(n: int, seed: int):
+    """``n`` one-view samples ``[n, 1, 3, 24, 24]``: a Gaussian blob at pixel ``12 + 3 * (x, y)``, and ``x, y [n, 2]``."""
+    import numpy as np
+
+    xy = np.random.default_rng(seed).uniform(-1, 1, (n, 2))
+    c = 12 + 3 * torch.tensor(xy, dtype=torch.float32)
+    u = torch.arange(24.0)
+    img = torch.exp(-((u - c[:, :1, None]) ** 2 + (u[:, None] - c[:, 1:, None]) ** 2) / 2.0)
+    return img[:, None, None].expand(n, 1, 3, 24, 24), xy
+
+
+def test_position_probe_reads_a_position_that_a_random_crop_as_large_as_its_spread_halves():
+    """A blob whose pixel position is the object's x, y (±3 px) on a blank 24 px image, cropped to 18 px (shifts of
+    0-6 px, the noise a random crop adds): trained with the centre crop the encoder reads the position (A = I);
+    with the random crop, nothing in the image anchors the blob, and the least-squares read-out shrinks towards
+    var_signal / (var_signal + var_shift) = 3 / (3 + 4) ~ 0.43 of the displacement, as the grasp probe's head does."""
+    import numpy as np
+    from types import SimpleNamespace
+
+    from study.diagnosis.position_probe import train_regressor
+
+    torch.manual_seed(0)
+    policy = SimpleNamespace(model=SimpleNamespace(rgb_encoder=_KeypointEncoder(18)))
+    train, test = _blobs(256, 0), _blobs(64, 1)
+    centre = train_regressor(policy, train, test, 400, "centre")
+    shifted = train_regressor(policy, train, test, 400, "random")
+    assert np.allclose(centre["test"]["A"], np.eye(2), atol=0.1) and centre["test"]["rms_cm"] < 10, centre["test"]
+    assert np.all((0.25 < np.diag(shifted["test"]["A"])) & (np.diag(shifted["test"]["A"]) < 0.6)), shifted["test"]
+    assert policy.model.rgb_encoder.maybe_random_crop is not policy.model.rgb_encoder.center_crop  # copies were trained
+    with pytest.raises(ValueError, match="crop must be 'random' or 'centre'"):
+        train_regressor(policy, train, test, 1, "left")
+
+
+def test_position_probe_frozen_readout_reads_keypoints_and_not_pooled_features():
+    """The frozen read-out of a head's own encoder: an encoder whose features are the blob's keypoint (a spatial
+    softmax on the image itself) gives back the position (A = I); one that averages the image away (the same
+    features of every sample) gives A = 0, the mean guessed; the keypoints of randomly cropped views, a shrunken map."""
+    import numpy as np
+    from types import SimpleNamespace
+
+    from study.diagnosis.position_probe import frozen_readout
+
+    keypoints = _KeypointEncoder(24)
+    with torch.no_grad():
+        keypoints.conv.weight.zero_(), keypoints.conv.bias.zero_()
+        keypoints.conv.weight[:, 0, 1, 1] = 1.0  # every channel: the image, so each keypoint is the blob's centre
+    pooled = torch.nn.Sequential(torch.nn.AdaptiveAvgPool2d(1), torch.nn.Flatten())
+    train, test = _blobs(128, 0), _blobs(32, 1)
+    read = frozen_readout(SimpleNamespace(model=SimpleNamespace(rgb_encoder=keypoints)), train, test)
+    blind = frozen_readout(SimpleNamespace(model=SimpleNamespace(rgb_encoder=pooled)), train, test)
+    assert np.allclose(read["test"]["A"], np.eye(2), atol=0.05) and read["test"]["rms_cm"] < 5, read["test"]
+    assert np.allclose(blind["test"]["A"], 0, atol=0.05), blind["test"]
+    # the same keypoints through a random 18 px crop (shifts of 0-6 px against the blob's +-3): the read-out shrinks,
+    # and the encoder's inference crop is back in place afterwards
+    shifted = _KeypointEncoder(18)
+    shifted.conv.load_state_dict(keypoints.conv.state_dict())
+    policy = SimpleNamespace(model=SimpleNamespace(rgb_encoder=shifted))
+    noisy = frozen_readout(policy, train, test, crop="random")
+    assert np.all(np.diag(noisy["test"]["A"]) < 0.7) and noisy["crop"] == "random", noisy["test"]
+    assert shifted.center_crop is not shifted.maybe_random_crop
+    with pytest.raises(ValueError, match="crop must be 'random' or 'centre'"):
+        frozen_readout(policy, train, test, crop="left")
 
 
 def test_grasp_probe_finds_the_expert_grasping_where_the_puck_is():
@@ -396,7 +533,7 @@ def test_grasp_probe_finds_the_expert_grasping_where_the_puck_is():
     from study.diagnosis.grasp_probe import probe
 
     res = probe({"expert": True, "task": "pick-place-v3", "checkpoint": "", "region": "fixed", "layouts": 6, "seed": 0,
-                 "max_steps": 25, "out": "", "use_ema": True})
+                 "max_steps": 25, "out": "", "use_ema": True, "starts": "eval"})
     assert res["closed"] == 6 and res["lifted"] == 1.0 and res["offset_cm"]["rms"] < 1.5
     assert np.allclose(res["map"]["A"], np.eye(2), atol=0.2), res["map"]
     assert [r["k"] for r in res["rows"]] == list(range(6)) and all(r["grasp_step"] is not None for r in res["rows"])
