@@ -32,7 +32,7 @@ import torch
 from argus.cli import parse_kv, to_bool, to_int
 from study.diagnosis import json_probe_main
 
-__all__ = ["fit_grasp_map", "grasp_rollouts", "main"]
+__all__ = ["eval_starts", "fit_grasp_map", "grasp_rollouts", "main", "train_starts"]
 
 LIFT_M = 0.02
 """The object counts as lifted when it has risen this much above its start."""

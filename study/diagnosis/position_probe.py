@@ -43,7 +43,7 @@ from argus.cli import parse_kv, to_bool, to_int
 from study.diagnosis import json_probe_main
 from study.diagnosis.grasp_probe import fit_grasp_map
 
-__all__ = ["PROBE_SEED", "collect", "main", "train_regressor"]
+__all__ = ["PROBE_SEED", "collect", "frozen_readout", "main", "train_regressor"]
 
 PROBE_SEED = 7
 """The evaluation-seed stream of the probe's training layouts (0 reports, 1 validates: neither)."""
