@@ -20,3 +20,15 @@ def json_probe_main(argv: Sequence[str] | None, parse: Callable[[list[str]], dic
         print(text)
 
     return run_tool(argv, parse, body, usage)
+
+
+def load_head(checkpoint: str, task: str = "", use_ema: bool = True) -> tuple[Any, dict[str, Any], str, int]:
+    """A probe's trained head: ``(policy, checkpoint dict, its training task, its camera image size)``; ``task``, when
+    given, must be that training task (ValueError naming both)."""
+    from policies.evaluation import load_policy
+
+    policy, ckpt = load_policy(checkpoint, "cpu", use_ema)
+    trained = str(ckpt["config"]["dataset"]["task"])
+    if task and task != trained:
+        raise ValueError(f"task must be the checkpoint's training task {trained!r} (or left out); got {task!r}")
+    return policy, ckpt, trained, int(ckpt["signature"]["image_size"][0])

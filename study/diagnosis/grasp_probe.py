@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from argus.cli import parse_kv, to_bool, to_int
-from study.diagnosis import json_probe_main
+from study.diagnosis import json_probe_main, load_head
 
 __all__ = ["eval_starts", "fit_grasp_map", "grasp_rollouts", "main", "train_starts"]
 
@@ -179,12 +179,7 @@ def probe(a: dict[str, Any]) -> dict[str, Any]:
         task, size, policy = a["task"], 64, None
         meta["policy"] = "expert"
     else:
-        from policies.evaluation import load_policy
-
-        policy, ckpt = load_policy(a["checkpoint"], "cpu", a["use_ema"])
-        task, size = str(ckpt["config"]["dataset"]["task"]), int(ckpt["signature"]["image_size"][0])
-        if a["task"] and a["task"] != task:
-            raise ValueError(f"task must be the checkpoint's training task {task!r} (or left out); got {a['task']!r}")
+        policy, ckpt, task, size = load_head(a["checkpoint"], a["task"], a["use_ema"])
         meta.update(policy=portable_path(a["checkpoint"]), step=int(ckpt["step"]), train_seed=ckpt["config"].get("seed"),
                     method=ckpt["config"].get("method"), regime=ckpt["config"]["dataset"].get("regime"))
     if a["starts"] == "train":

@@ -40,7 +40,7 @@ import torch
 from torch import nn
 
 from argus.cli import parse_kv, to_bool, to_int
-from study.diagnosis import json_probe_main
+from study.diagnosis import json_probe_main, load_head
 from study.diagnosis.grasp_probe import fit_grasp_map
 
 __all__ = ["PROBE_SEED", "collect", "frozen_readout", "main", "train_regressor"]
@@ -53,14 +53,9 @@ def _build(a: dict[str, Any]):
     """(policy, task, camera image size, meta): a checkpoint's trained head, or a fresh one of ``method`` built from the config."""
     if a["checkpoint"]:
         from argus_bench.evaluate import portable_path
-        from policies.evaluation import load_policy
-
-        policy, ckpt = load_policy(a["checkpoint"], "cpu", True)
-        task = str(ckpt["config"]["dataset"]["task"])
-        if a["task"] and a["task"] != task:
-            raise ValueError(f"task must be the checkpoint's training task {task!r} (or left out); got {a['task']!r}")
-        return policy, task, int(ckpt["signature"]["image_size"][0]), {"policy": portable_path(a["checkpoint"]), "step": int(ckpt["step"]),
-                              "method": ckpt["config"].get("method")}
+        policy, ckpt, task, size = load_head(a["checkpoint"], a["task"])
+        return policy, task, size, {"policy": portable_path(a["checkpoint"]), "step": int(ckpt["step"]),
+                                    "method": ckpt["config"].get("method")}
     from hydra import compose, initialize_config_dir
     from policies.build import _instantiate
     from policies.factory import make_policy
@@ -223,7 +218,7 @@ def probe(a: dict[str, Any]) -> dict[str, Any]:
                            "test_layouts": a["test"], "steps": a["steps"], "view_shape": list(train[0].shape[1:]),
                            "object_spread_cm": (train[1].std(0) * 100).round(3).tolist(),
                            "fresh": [train_regressor(policy, train, test, a["steps"], c) for c in ("random", "centre")]
-                           if a.get("fresh", True) else []}
+                           if a["fresh"] else []}
     if a["checkpoint"]:
         out["frozen"] = frozen_readout(policy, train, test)
         out["frozen_random_crop"] = frozen_readout(policy, train, test, crop="random")
