@@ -158,6 +158,9 @@ class ArgusPreprocess(Preprocess):
         use_depth: pass sensor depth to the layer (default: whatever its reconstruction needs).
         append_mask: add the coverage mask as a channel.
         features: channels of a learned feature encoder splatted beside RGB (0: none).
+        crop_ratio: the head's random crop of the canonical view when the head leaves it open (``crop_ratio:
+            null``), in (0, 1], 1 = no crop; None: 0.9. A benchmark whose objects move less than the crop shifts
+            the view needs 1 (configs/experiment/cpu_metaworld.yaml).
     """
 
     name = "argus"
@@ -166,10 +169,14 @@ class ArgusPreprocess(Preprocess):
     default_crop_ratio = 0.9  # a small shift only: the canonical camera frames the workspace with a margin for it
 
     def __init__(self, layer: nn.Module, cameras: Sequence[str], use_depth: bool | None = None, append_mask: bool = False,
-                 features: int = 0) -> None:
+                 features: int = 0, crop_ratio: float | None = None) -> None:
         super().__init__(cameras)
         if int(features) < 0:
             raise ValueError(f"features must be >= 0 (channels of the learned feature encoder, 0 = none); got {features}")
+        if crop_ratio is not None:
+            if isinstance(crop_ratio, bool) or not (isinstance(crop_ratio, (int, float)) and 0.0 < float(crop_ratio) <= 1.0):
+                raise ValueError(f"crop_ratio must be in (0, 1] (crop side / view side, 1 = no crop) or None; got {crop_ratio!r}")
+            self.default_crop_ratio = float(crop_ratio)
         self.layer = layer
         rec = getattr(layer, "reconstruction", None)
         self.use_depth = bool(getattr(rec, "needs_depth", False)) if use_depth is None else bool(use_depth)

@@ -22,6 +22,7 @@ dataset:
   canonical:                    # 72 px with an 8% margin: the 0.9 random crop (64 px) keeps the placement area
     image_size: [72, 72]
     margin: 0.08
+    crop_ratio: 0.9             # the head's random crop of the canonical view (without it the head memorised its 200 layouts)
 steps: 3500
 batch_size: 64
 num_workers: 0

@@ -17,3 +17,9 @@ dataset:
     episodes: 400
     image_size: 64
     seed: 0
+  canonical:
+    # No random crop of the canonical view here (the tabletop keeps its 0.9). The crop shifts the 72 px view by 0-8 px
+    # (2.7 cm of table, std), more than pick-place-wall-v3's puck moves (2.5 x 1.4 cm): with it the head read only
+    # part of the puck's displacement. Chosen on pick-place-v3's validation layouts (fixed 78% vs 74% with the crop,
+    # diverse 100% vs 94%): results/diagnosis/metaworld/README.md, "The random crop". Raw-camera heads keep theirs.
+    crop_ratio: 1.0

@@ -117,6 +117,22 @@ def test_per_sample_training_crops(synthetic_data_dir, tmp_path, mode):
         build(smoke(synthetic_data_dir, tmp_path / "x", "policy.crop_mode=window"))
 
 
+def test_canonical_view_crop_comes_from_the_experiment(synthetic_data_dir, tmp_path):
+    """dataset.canonical.crop_ratio is the head's random crop of the canonical view when policy.crop_ratio is null:
+    Meta-World's recipe drops it (1.0), the tabletop's keeps 0.9; raw cameras keep 0.9 either way; an explicit
+    policy.crop_ratio wins; a ratio outside (0, 1] is refused by name."""
+    assert compose_train(["experiment=cpu_metaworld", "preprocess=argus"]).preprocess.crop_ratio == 1.0
+    assert compose_train(["experiment=cpu", "preprocess=argus"]).preprocess.crop_ratio == 0.9
+    cases = ((["preprocess=argus", "++dataset.canonical.crop_ratio=1.0"], 1.0), (["preprocess=argus"], 0.9),
+             (["preprocess=none", "++dataset.canonical.crop_ratio=1.0"], 0.9),
+             (["preprocess=argus", "++dataset.canonical.crop_ratio=1.0", "policy.crop_ratio=0.8"], 0.8))
+    for i, (extra, want) in enumerate(cases):
+        extra = ["policy.crop_ratio=null", *extra]  # the recipe's: the preprocessing decides
+        assert build(smoke(synthetic_data_dir, tmp_path / str(i), *extra))["policy"].config.crop_ratio == want, extra
+    with pytest.raises(ValueError, match=r"crop_ratio must be in \(0, 1\]"):
+        build(smoke(synthetic_data_dir, tmp_path / "bad", "preprocess=argus", "++dataset.canonical.crop_ratio=1.5"))
+
+
 def test_kyc_actions_are_relative_in_training_and_absolute_out(synthetic_data_dir, tmp_path):
     """KYC trains on action - state (xyz); select_action adds the current state back (world frame)."""
     b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=kyc"))
