@@ -140,7 +140,10 @@ def goals_markdown(tables: Mapping[tuple[str, str], Sequence[MethodRow]], goals:
              "|---|---|---:|---:|---:|---:|---|"]
     for (task, regime), rows in sorted(tables.items()):
         by = {r.method: r for r in rows}
-        if regime not in goals or method not in by:
+        if regime not in goals:
+            continue
+        if method not in by:  # the cell exists for other rows only: the goal is open, not met
+            lines.append(f"| {task} | {regime} | not run | {goals[regime]:.0f}% | – | – | {label(method)} not run |")
             continue
         a, goal, na = by[method], goals[regime], _novel_mean(by[method])
         misses = [] if a.mean >= goal else [f"mean under {goal:.0f}%"]

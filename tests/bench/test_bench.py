@@ -683,7 +683,7 @@ def test_study_report_reads_every_benchmark(tmp_path):
 def test_goal_table_from_cells(tmp_path):
     """Meta-World's goal checked from the files: DP + ARGUS's mean per regime (70% diverse, 60% fixed) and >= 3x
     plain DP over (b)-(e) wherever DP is above 10% there; a DP scored in only some of (b)-(e) leaves the ratio
-    unknown (not zero); the tabletop has no such table."""
+    unknown (not zero); a cell DP + ARGUS has not run yet is listed as not run; the tabletop has no such table."""
     from argus_bench.evaluate import EvalResult
     from study.report import load_cells, study_markdown
 
@@ -693,6 +693,7 @@ def test_goal_table_from_cells(tmp_path):
         _write_cell(tmp_path, regime, EvalResult(task, method, 10, {g: k for g in "abcde"}), 0)
     _write_cell(tmp_path, "diverse", EvalResult("shelf-place-v3", "dp_argus", 10, {g: 8 for g in "abcde"}), 0)
     _write_cell(tmp_path, "diverse", EvalResult("shelf-place-v3", "dp_none", 10, {g: 0 for g in "ab"}), 0)
+    _write_cell(tmp_path, "fixed", EvalResult("shelf-place-v3", "dp_none", 10, {g: 1 for g in "abcde"}), 0)
     md = study_markdown(load_cells(tmp_path))
     goal = md[md.index("### Against the goal"):md.index("## Files")]
     assert "| 70% | 80% / – | – | not scored in all of (b)-(e): ratio unknown |" in goal
@@ -700,6 +701,7 @@ def test_goal_table_from_cells(tmp_path):
     assert "| pick-place-v3 | diverse | 90% (" in goal and "| 70% | 90% / 20% | 4.5x | met |" in goal
     assert "| 70% | 50% / 20% | 2.5x | mean under 70%; ratio under 3x |" in goal
     assert "| push-v3 | fixed | 70% (" in goal and "| 60% | 70% / – | – | DP not run: ratio unknown |" in goal
+    assert "| shelf-place-v3 | fixed | not run | 60% | – | – | DP + ARGUS (canonical view) not run |" in goal  # open, not met
     assert "pick_place" not in goal and md.count("Against the goal") == 1
 
 

@@ -28,7 +28,6 @@ OLD_ROWS = {
     "dp_argus_erase": ("policy=dp", "preprocess=argus", "policy.augment_erase=0.5"),  # new in issue 23
     "dp_argus_obs2": ("policy=dp", "preprocess=argus", "policy.n_obs_steps=2"),  # new in issue 23
     "dp_argus_fill": ("policy=dp", "preprocess=argus", "+preprocess.layer.fill_gaps=true", "+preprocess.layer.max_radius=2.0"),
-    "dp_argus_no_crop": ("policy=dp", "preprocess=argus", "policy.crop_ratio=1.0"),  # issue 22: the wall task's grasps
     "dp_argus_crop": ("policy=dp", "preprocess=argus", "dataset.canonical.crop_ratio=0.9"),  # issue 22: Meta-World's old recipe
     "dp_kyc_faithful": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized"),  # issue 23
     "dp_kyc_ray_scaled": ("policy=dp", "preprocess=kyc", "preprocess.shared_encoder=true", "policy.crop_mode=resized",  # issue 23
