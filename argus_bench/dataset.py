@@ -3,12 +3,15 @@
 Shared by :mod:`argus_bench.tabletop.dataset` and :mod:`argus_bench.metaworld.dataset`; a benchmark brings
 its features (:mod:`argus.schema`), its control rate and a stream of successful demonstrations.
 
-Writing is atomic: episodes go to a hidden sibling directory which is renamed to ``root`` only
-after ``finalize()``. An interrupted run leaves ``root`` untouched (absent, or the previous
-complete dataset); the next run deletes the leftover and restarts cleanly. Every demonstration is a
-pure function of the generation config and its episode index, so a restarted run writes the same
-dataset. ``meta/argus_bench.json`` (:data:`MARKER`), written last, marks a complete dataset and holds
-the generation config and the per-episode seeds and cameras.
+Writing is atomic and resumes: episodes go to a hidden sibling directory which is renamed to ``root``
+only after ``finalize()``, so an interrupted run leaves ``root`` untouched (absent, or the previous
+complete dataset). The sibling keeps what was written, with :data:`PROGRESS` (the generation config and
+the metadata of every episode handed to the writer); the next run with the same config reopens it
+(``LeRobotDataset.resume``) and simulates only the missing episodes. Every demonstration is a pure function
+of the generation config and its episode index, so the resumed dataset is the one an uninterrupted run
+writes. A leftover that cannot be resumed (another config, or torn by a hard kill) is deleted and the run
+restarts. ``meta/argus_bench.json`` (:data:`MARKER`), written last, marks a complete dataset and holds the
+generation config and the per-episode seeds and cameras.
 """
 
 from __future__ import annotations
@@ -24,10 +27,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from argus.io import atomic_write_text
 from argus.schema import DEPTH_INFO, K_INFO, ROBOT_BASE, T_INFO, is_depth_key
 
 MARKER = "meta/argus_bench.json"
 """Written last into a complete dataset: generation config and per-episode seeds/cameras."""
+
+PROGRESS = "meta/argus_bench.progress.json"
+"""In an unfinished dataset: the generation config and the metadata of the episodes written so far."""
 
 DEPTH_RANGE_M = (0.05, 6.0)
 """Depth range of the video format's quantiser (m): the benchmarks' cameras see the table and floor at 0.3-3.3 m."""
@@ -78,6 +85,12 @@ class GenerateConfig:
             raise ValueError("root must be a directory path; got ''")
         if self.max_attempts < 1:
             raise ValueError(f"max_attempts must be >= 1; got {self.max_attempts}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0 (every demonstration's seed derives from it); got {self.seed}")
+        if self.workers < -1:
+            raise ValueError(f"workers must be -1 (automatic), 0 (in the writer process) or >= 1; got {self.workers}")
+        if self.image_writer_threads < 0:
+            raise ValueError(f"image_writer_threads must be >= 0; got {self.image_writer_threads}")
 
     @property
     def resolved_repo_id(self) -> str:
@@ -193,7 +206,7 @@ def write_dataset(
     fps: int,
     features: dict[str, dict[str, Any]],
     robot_type: str,
-    demos: Iterator[dict[str, Any]],
+    demos: Callable[[int], Iterator[dict[str, Any]]],
     episodes: int,
     config: dict[str, Any],
     same_keys: Mapping[str, Any],
@@ -207,7 +220,8 @@ def write_dataset(
 ) -> dict[str, Any]:
     """Write ``episodes`` demonstrations from ``demos`` to a LeRobot dataset at ``root``, atomically.
 
-    Each demonstration is a dict with ``episode``, ``seed``, ``attempt`` (failed expert attempts before
+    ``demos(start)`` yields the demonstrations ``start, start + 1, ..`` (``start`` > 0 when an interrupted
+    run is resumed), each a dict with ``episode``, ``seed``, ``attempt`` (failed expert attempts before
     it), ``frames`` (env observations + ``action``), ``cameras`` and ``instruction``. ``config`` (the
     generation config) is stored in the summary; an existing complete dataset whose config matches it on
     ``same_keys`` (key -> default when the stored config lacks it) is kept as it is unless ``overwrite``.
@@ -244,34 +258,39 @@ def write_dataset(
                 f"root {root} exists and holds a different or incomplete dataset; pass overwrite=true or another root"
             )
     tmp = root.parent / f".{root.name}.incomplete"
-    if tmp.exists():
-        print(f"removing the leftover of an interrupted run: {tmp}")
-        shutil.rmtree(tmp)
+    finished = read_marker(tmp)
+    if not root.exists() and finished is not None and all(  # killed between the two renames of an overwrite
+            finished.get("config", {}).get(k, d) == config.get(k) for k, d in same_keys.items()):
+        os.replace(tmp, root)
+        shutil.rmtree(root.parent / f".{root.name}.old", ignore_errors=True)
+        return read_marker(root)  # type: ignore[return-value]
     root.parent.mkdir(parents=True, exist_ok=True)
-
-    ds = LeRobotDataset.create(
-        repo_id=repo_id,
-        fps=fps,
-        features=features,
-        root=tmp,
-        robot_type=robot_type,
-        use_videos=bool(video),
-        image_writer_threads=image_writer_threads,
-        **({"depth_encoder": depth_encoder()} if video else {}),
-    )
-    t0 = time.perf_counter()
-    episodes_meta, failures, frames_total, instruction = [], 0, 0, ""
+    encoders = {"depth_encoder": depth_encoder()} if video else {}
+    identity = {k: config.get(k) for k in (*same_keys, "video") if k != "episodes"}
+    ds, state = _resume(tmp, repo_id, identity, episodes, image_writer_threads, encoders)
+    if ds is None:
+        ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features, root=tmp, robot_type=robot_type,
+                                   use_videos=bool(video), image_writer_threads=image_writer_threads, **encoders)
+    episodes_meta: list[dict[str, Any]] = state["episodes"]
+    frames_total = sum(e["length"] for e in episodes_meta)
+    failures = sum(e["attempt"] for e in episodes_meta)
+    instruction: str = state.get("instruction", "")
+    t0 = time.perf_counter() - float(state.get("seconds", 0.0))
+    stream = demos(len(episodes_meta))
     try:
-        bar = tqdm(total=episodes, desc=desc, unit="demo", disable=not progress)
-        for demo in demos:
+        bar = tqdm(total=episodes, initial=len(episodes_meta), desc=desc, unit="demo", disable=not progress)
+        for demo in stream:
             instruction = demo["instruction"]
             for fr in demo["frames"]:
                 ds.add_frame(to_lerobot_frame(fr, instruction))
-            ds.save_episode()
             n = len(demo["frames"])
+            episodes_meta.append({k: demo[k] for k in ("episode", "seed", "attempt", "cameras")} | {"length": n})
+            # recorded before the episode is saved: a resumed run keeps as many entries as the dataset has episodes
+            atomic_write_text(json.dumps({"identity": identity, "episodes": episodes_meta, "instruction": instruction,
+                                          "seconds": time.perf_counter() - t0}), tmp / PROGRESS)
+            ds.save_episode()
             frames_total += n
             failures += demo["attempt"]
-            episodes_meta.append({k: demo[k] for k in ("episode", "seed", "attempt", "cameras")} | {"length": n})
             bar.update(1)
             bar.set_postfix(frames=frames_total, expert_failures=failures)
             if on_episode is not None:
@@ -279,15 +298,15 @@ def write_dataset(
         bar.close()
         ds.finalize()
     except BaseException:
-        if hasattr(demos, "close"):
-            demos.close()  # stops the simulation workers now
+        if hasattr(stream, "close"):
+            stream.close()  # stops the simulation workers now
         try:
-            ds.finalize()
-        except Exception:  # noqa: BLE001 - the temp dir is discarded anyway
+            ds.finalize()  # flushes what was saved, so the next run resumes from it
+        except Exception:  # noqa: BLE001 - a torn leftover is restarted by the next run
             pass
-        shutil.rmtree(tmp, ignore_errors=True)
         raise
     elapsed = time.perf_counter() - t0
+    (tmp / PROGRESS).unlink(missing_ok=True)
     summary = {
         "config": config | {"repo_id": repo_id, "root": str(root)},
         "fps": fps,
@@ -299,7 +318,9 @@ def write_dataset(
         "conventions": {"T_world_cam": T_INFO.format(frame=ROBOT_BASE), "K": K_INFO, "depth": DEPTH_INFO},
         **(extra or {}),
     }
-    (tmp / MARKER).write_text(json.dumps(summary, indent=1))
+    text = json.dumps(summary, indent=1)
+    (tmp / MARKER).write_text(text)
+    summary = json.loads(text)  # as read back, so a resumed run returns what a fresh one does
     if root.exists():  # overwrite=true: swap in the new copy, then drop the old one
         old = root.parent / f".{root.name}.old"
         shutil.rmtree(old, ignore_errors=True)
@@ -309,6 +330,36 @@ def write_dataset(
     else:
         os.replace(tmp, root)
     return summary
+
+
+def _resume(tmp: Path, repo_id: str, identity: Mapping[str, Any], episodes: int, image_writer_threads: int,
+            encoders: Mapping[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Reopen the unfinished dataset at ``tmp`` for appending, with its progress record (episodes metadata cut
+    to the episodes the dataset holds); ``(None, fresh record)`` after deleting ``tmp`` when it cannot be
+    resumed: another generation config, more episodes than asked for, or a leftover a hard kill tore."""
+    from lerobot.datasets import LeRobotDataset
+
+    fresh: dict[str, Any] = {"episodes": []}
+    if not tmp.exists():
+        return None, fresh
+    why = "it holds no progress record"
+    try:
+        state = json.loads((tmp / PROGRESS).read_text())
+        if state.get("identity") != dict(identity):
+            why = "it was written with another generation config"
+        else:
+            ds = LeRobotDataset.resume(repo_id, root=tmp, image_writer_threads=image_writer_threads, **encoders)
+            k, have = ds.meta.total_episodes, state["episodes"]
+            if k <= len(have) and k <= episodes and ds.meta.total_frames == sum(e["length"] for e in have[:k]):
+                state["episodes"] = have[:k]
+                print(f"resuming the interrupted run in {tmp} after {k} of {episodes} demonstrations")
+                return ds, state
+            why = f"its {k} episodes do not match the {len(have)} recorded (or the {episodes} asked for)"
+    except Exception as e:  # noqa: BLE001 - whatever is torn, the run restarts
+        why = f"it cannot be reopened ({type(e).__name__}: {e})"
+    print(f"removing the leftover of an interrupted run ({why}): {tmp}")
+    shutil.rmtree(tmp)
+    return None, fresh
 
 
 def load_dataset(root: str | Path, repo_id: str | None = None, **kwargs: Any):

@@ -34,12 +34,19 @@ RESET_OPTIONS = ("cameras", "object_seed", "camera_seed")
 
 
 def image_hw(image_size: int | tuple[int, int] | list[int]) -> tuple[int, int]:
-    """``(height, width)`` from an int (square) or a pair."""
-    if isinstance(image_size, (int, np.integer)):
-        return int(image_size), int(image_size)
-    if isinstance(image_size, (tuple, list)) and len(image_size) == 2:
-        return int(image_size[0]), int(image_size[1])
-    raise ValueError(f"image_size must be an int or (height, width); got {image_size!r}")
+    """``(height, width)`` from an int (square) or a pair, each at least 8 px."""
+    def is_int(v: Any) -> bool:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+    if is_int(image_size):
+        hw = (int(image_size), int(image_size))
+    elif isinstance(image_size, (tuple, list)) and len(image_size) == 2 and all(is_int(v) for v in image_size):
+        hw = (int(image_size[0]), int(image_size[1]))
+    else:
+        hw = None
+    if hw is None or min(hw) < 8:
+        raise ValueError(f"image_size must be an int >= 8 or (height, width) of ints >= 8; got {image_size!r}")
+    return hw
 
 
 class BenchmarkEnv(gym.Env):
@@ -62,13 +69,18 @@ class BenchmarkEnv(gym.Env):
             raise ValueError(f"task must be one of {list(tasks)}; got {task!r}")
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {list(OBS_MODES)}; got {obs_mode!r}")
+        if not 1.0 <= float(fovy) <= 170.0:
+            raise ValueError(f"fovy must be a vertical field of view in [1, 170] degrees; got {fovy!r}")
+        if max_episode_steps is not None and not (isinstance(max_episode_steps, (int, np.integer))
+                                                  and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps must be an int >= 1 or None (the task's); got {max_episode_steps!r}")
         self.task_name = task
         self.height, self.width = image_hw(image_size)
         self.obs_mode = obs_mode
         self.default_cameras = cameras
         self.fovy = float(fovy)
         self.render_mode = render_mode
-        self.max_episode_steps = int(max_episode_steps or default_max_steps[task])
+        self.max_episode_steps = int(default_max_steps[task] if max_episode_steps is None else max_episode_steps)
         self._renderer: RGBDRenderer | None = None
         self.camera_poses: list[CameraPose] = []
         self._calib: dict[str, np.ndarray] = {}

@@ -38,12 +38,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from argus.io import atomic_write_text
 from argus.schema import IMAGE_PREFIX, image_key, is_depth_key
 
 from argus_bench.tabletop.cameras import REGIONS
 from argus_bench import make_env
 from argus_bench.cameras import CAMERA_NAMES
-from argus_bench.tabletop.env import TabletopEnv
+from argus_bench.env import BenchmarkEnv
 
 EVAL_CAMERAS = ("fixed", *REGIONS)
 """What ``regions`` may name: the five regions, and ``fixed`` (the fixed regime's own two training
@@ -57,6 +58,20 @@ MAX_ENVS = 50
 
 EVAL_TAG = 104729
 """Mixed into evaluation seeds so they never coincide with the demonstrations' seeds."""
+
+
+def check_plan(regions: Sequence[str], episodes_per_region: int, seed: int, max_steps: int | None = None) -> None:
+    """The evaluation plan's arguments, checked before any environment is built (``ValueError`` naming the first
+    that is wrong)."""
+    unknown = [r for r in regions if r not in EVAL_CAMERAS]
+    if unknown or not regions:
+        raise ValueError(f"regions must be a non-empty subset of {list(EVAL_CAMERAS)}; got {list(regions)}")
+    if episodes_per_region < 1:
+        raise ValueError(f"episodes_per_region must be >= 1; got {episodes_per_region}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0 (it seeds numpy's SeedSequence); got {seed}")
+    if max_steps is not None and max_steps < 1:
+        raise ValueError(f"max_steps must be >= 1 or None (the task's step limit); got {max_steps}")
 
 
 def eval_seeds(seed: int, region: str, k: int) -> tuple[int, int]:
@@ -283,7 +298,7 @@ def evaluate_policy(
     out_dir: str | Path | None = None,
     videos_per_region: int = 1,
     device: str | torch.device = "cpu",
-    env: TabletopEnv | Sequence[TabletopEnv] | None = None,
+    env: BenchmarkEnv | Sequence[BenchmarkEnv] | None = None,
     num_envs: int | None = None,
     progress: bool = True,
     meta: dict[str, Any] | None = None,
@@ -292,7 +307,8 @@ def evaluate_policy(
 
     ``num_envs`` environments step together (default: every episode at once, at most
     ``MAX_ENVS``): one ``policy.select_action`` call per control step answers all of them, with a
-    ``[B, ...]`` observation batch (rows = environments) and a ``[B, 5]`` action. Episodes that
+    ``[B, ...]`` observation batch (rows = environments) and a ``[B, A]`` action (A: the env's, 5 on the
+    tabletop, 4 on Meta-World). Episodes that
     end keep their row (their last observation; the action is discarded) until the wave ends, so
     the batch keeps its shape and a policy's queues stay aligned. ``policy.reset(seeds=...)``
     (when accepted) gets one seed per row, derived from the episode's seeds, so a stochastic
@@ -310,11 +326,7 @@ def evaluate_policy(
     """
     from tqdm import tqdm
 
-    unknown = [r for r in regions if r not in EVAL_CAMERAS]
-    if unknown or not regions:
-        raise ValueError(f"regions must be a non-empty subset of {list(EVAL_CAMERAS)}; got {list(regions)}")
-    if episodes_per_region < 1:
-        raise ValueError(f"episodes_per_region must be >= 1; got {episodes_per_region}")
+    check_plan(regions, episodes_per_region, seed, max_steps)
     if not (callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "reset", None))):
         raise ValueError(f"policy must have select_action(observation) and reset(); got {type(policy).__name__}")
     plan = [(r, k, *eval_seeds(seed, r, k)) for r in regions for k in range(episodes_per_region)]
@@ -327,7 +339,7 @@ def evaluate_policy(
     envs = given or [make_env(task, image_size=image_size) for _ in range(n_envs)]
     if any(e.task_name != task for e in envs):
         raise ValueError(f"env must be {task!r} environment(s); got {sorted({e.task_name for e in envs})}")
-    steps = int(max_steps or envs[0].max_episode_steps)
+    steps = int(envs[0].max_episode_steps if max_steps is None else max_steps)
     action_dim = int(np.prod(envs[0].action_space.shape))
     out = Path(out_dir) if out_dir is not None else None
     successes = {r: 0 for r in regions}
@@ -399,8 +411,8 @@ def evaluate_policy(
     result = EvalResult(task, method, episodes_per_region, successes, episodes, videos, timing)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(result.to_json())
-        (out / "results.md").write_text(result.to_markdown() + "\n")
+        atomic_write_text(result.to_json(), out / "results.json")
+        atomic_write_text(result.to_markdown() + "\n", out / "results.md")
     return result
 
 
@@ -411,7 +423,7 @@ class ExpertPolicy:
     to :func:`evaluate_policy` (row i of each batch is ``envs[i]``).
     """
 
-    def __init__(self, env: TabletopEnv | Sequence[TabletopEnv]):
+    def __init__(self, env: BenchmarkEnv | Sequence[BenchmarkEnv]):
         self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
         self._experts: list | None = None
 

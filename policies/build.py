@@ -27,28 +27,26 @@ __all__ = ["open_dataset_meta", "check_generated", "check_pairing", "build", "re
 log = logging.getLogger("argus.train")
 
 
+BENCH_KINDS = {"bench": "tabletop", "metaworld": "metaworld"}
+"""``dataset.generate.kind`` -> the benchmark (:data:`argus_bench.generate.BENCHMARKS`) that writes it."""
+
+
 def open_dataset_meta(dcfg: DictConfig):
-    """Dataset metadata, generating the synthetic dataset first when configured and missing."""
+    """Dataset metadata, generating the dataset first (a benchmark's or the synthetic one) when configured and missing."""
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
     root = Path(str(dcfg.root))
     if not (root / "meta" / "info.json").exists():
         gen = dcfg.get("generate")
-        if gen is not None and gen.get("kind") == "bench":
-            from argus_bench.tabletop.dataset import GenerateConfig, generate
+        if gen is not None and gen.get("kind") in BENCH_KINDS:
+            from argus_bench.generate import BENCHMARKS
 
-            log.info("generating %d %s/%s demonstrations at %d px in %s", int(gen.episodes), dcfg.task, dcfg.regime,
-                     int(gen.image_size), root)
-            generate(GenerateConfig(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes), root=str(root),
-                                    repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)), image_size=int(gen.image_size)))
-        elif gen is not None and gen.get("kind") == "metaworld":  # argus_bench.metaworld (experiment=cpu_metaworld)
-            from argus_bench.metaworld.dataset import GenerateConfig as MetaWorldConfig, generate as generate_metaworld
-
-            log.info("generating %d Meta-World %s/%s demonstrations at %d px in %s", int(gen.episodes), dcfg.task,
-                     dcfg.regime, int(gen.image_size), root)
-            generate_metaworld(MetaWorldConfig(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes),
-                                               root=str(root), repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)),
-                                               image_size=int(gen.image_size)))
+            bench = BENCHMARKS[BENCH_KINDS[gen.kind]]()
+            log.info("generating %d %s %s/%s demonstrations at %d px in %s", int(gen.episodes), BENCH_KINDS[gen.kind],
+                     dcfg.task, dcfg.regime, int(gen.image_size), root)
+            bench.generate(bench.config(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes),
+                                        root=str(root), repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)),
+                                        image_size=int(gen.image_size)))
         elif gen is not None and gen.get("kind", "synthetic") == "synthetic":
             from policies.synthetic import make_synthetic_dataset
 
@@ -71,7 +69,7 @@ def check_generated(dcfg: DictConfig, root: Path) -> None:
 
     gen = dcfg.get("generate")
     meta = root / "meta" / "argus_bench.json"
-    if gen is None or gen.get("kind") not in ("bench", "metaworld") or not meta.is_file():
+    if gen is None or gen.get("kind") not in BENCH_KINDS or not meta.is_file():
         return
     have = json.loads(meta.read_text()).get("config", {})
     want = {"task": str(dcfg.task), "regime": str(dcfg.regime), "episodes": int(gen.episodes),

@@ -105,7 +105,7 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         raise ValueError(f"closed-loop evaluation needs the MuJoCo benchmark (argus.bench): {e}") from None
     return evaluate_policy(
         policy, str(env_cfg["task"]), regions=list(env_cfg["regions"]), episodes_per_region=int(env_cfg["episodes_per_region"]),
-        seed=int(env_cfg["seed"]), image_size=int(env_cfg.get("image_size") or image_size),
+        seed=int(env_cfg["seed"]), image_size=int(image_size if env_cfg.get("image_size") is None else env_cfg["image_size"]),
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
         num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), "software": software(), **portable_meta(meta or {}, out_dir)},
@@ -132,11 +132,13 @@ def portable_meta(meta: Mapping[str, Any], out_dir: str | Path | None) -> dict[s
 def evaluate_expert(cfg: Mapping[str, Any]):
     """``eval.py expert=true``: the scripted expert through the same batched loop and table."""
     from argus_bench import make_env  # the task's benchmark: the tabletop or Meta-World
-    from argus_bench.evaluate import MAX_ENVS, ExpertPolicy
+    from argus_bench.evaluate import MAX_ENVS, ExpertPolicy, check_plan
 
     env_cfg = cfg["env"]
+    check_plan(list(env_cfg["regions"]), int(env_cfg["episodes_per_region"]), int(env_cfg["seed"]), env_cfg.get("max_steps"))
     n = int(env_cfg.get("num_envs") or min(MAX_ENVS, len(env_cfg["regions"]) * int(env_cfg["episodes_per_region"])))
-    envs = [make_env(str(env_cfg["task"]), image_size=int(env_cfg.get("image_size") or 128)) for _ in range(n)]
+    size = 128 if env_cfg.get("image_size") is None else int(env_cfg["image_size"])
+    envs = [make_env(str(env_cfg["task"]), image_size=size) for _ in range(n)]
     try:
         from argus_bench.evaluate import evaluate_policy
 

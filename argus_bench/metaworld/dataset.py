@@ -89,7 +89,7 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     dropped demonstrations.
     """
     cfg.validate()
-    keys = ("task", "regime", "episodes", "seed", "image_size")
+    keys = ("task", "regime", "episodes", "seed", "image_size", "video")
     args = [(cfg.task, int(cfg.image_size), cfg.regime, int(cfg.seed), i, cfg.max_attempts) for i in range(cfg.episodes)]
     size = (int(cfg.image_size), int(cfg.image_size))
     extra = {
@@ -102,7 +102,7 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     }
     return write_dataset(
         root=cfg.root, repo_id=cfg.resolved_repo_id, fps=CONTROL_HZ, features=dataset_features(size, bool(cfg.video)),
-        robot_type="metaworld_sawyer", demos=demo_stream(_demo_job, args, cfg.workers), episodes=cfg.episodes,
+        robot_type="metaworld_sawyer", demos=lambda start: demo_stream(_demo_job, args[start:], cfg.workers), episodes=cfg.episodes,
         config=asdict(cfg) | {"benchmark": "metaworld"}, same_keys={k: getattr(GenerateConfig, k) for k in keys},
         overwrite=cfg.overwrite, video=bool(cfg.video), image_writer_threads=cfg.image_writer_threads,
         progress=cfg.progress, desc=f"{cfg.task}/{cfg.regime}", extra=extra, on_episode=on_episode,

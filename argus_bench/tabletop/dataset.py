@@ -5,8 +5,8 @@ gripper opening; ``action`` = ee target x, y, z, yaw, gripper close). :func:`loa
 with depth in metres.
 
 Written by the benchmarks' shared writer (:mod:`argus_bench.dataset`): atomically, resumably; every
-episode is a pure function of (task, regime, seed, episode index, image size), so a restarted run writes
-the same dataset.
+episode is a pure function of (task, regime, seed, episode index, image size), so a resumed or restarted
+run writes the same dataset.
 """
 
 from __future__ import annotations
@@ -119,14 +119,14 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     Returns the generation summary that is also stored in ``meta/argus_bench.json``.
     """
     cfg.validate()
-    keys = ("task", "regime", "episodes", "seed", "image_size", "repose_every", "repose_pairs")
+    keys = ("task", "regime", "episodes", "seed", "image_size", "video", "repose_every", "repose_pairs")
     args = [(cfg.task, int(cfg.image_size), cfg.regime, int(cfg.seed), i, cfg.max_attempts, cfg.repose_every,
              cfg.repose_pairs) for i in range(cfg.episodes)]
     h = w = int(cfg.image_size)
     return write_dataset(
         root=cfg.root, repo_id=cfg.resolved_repo_id, fps=CONTROL_HZ,
         features=dataset_features((h, w), video=bool(cfg.video)), robot_type="argus_mocap_gripper",
-        demos=demo_stream(_demo_job, args, cfg.workers), episodes=cfg.episodes, config=asdict(cfg),
+        demos=lambda start: demo_stream(_demo_job, args[start:], cfg.workers), episodes=cfg.episodes, config=asdict(cfg),
         same_keys={k: getattr(GenerateConfig, k) for k in keys}, overwrite=cfg.overwrite, video=bool(cfg.video),
         image_writer_threads=cfg.image_writer_threads, progress=cfg.progress, desc=f"{cfg.task}/{cfg.regime}",
         on_episode=on_episode,

@@ -217,8 +217,15 @@ def test_gym_registration_and_spaces():
 def test_bad_inputs_raise_value_errors():
     with pytest.raises(ValueError, match="task must be one of"):
         TabletopEnv("towel")
-    with pytest.raises(ValueError, match="image_size"):
-        TabletopEnv("stack", image_size=(1, 2, 3))
+    for size in ((1, 2, 3), 0, -5, True, (32, 4), (32.0, 32)):
+        with pytest.raises(ValueError, match="image_size must be an int >= 8"):
+            TabletopEnv("stack", image_size=size, obs_mode="state")
+    with pytest.raises(ValueError, match="fovy must be"):
+        TabletopEnv("stack", fovy=0, obs_mode="state")
+    for steps in (0, -3, 2.5):
+        with pytest.raises(ValueError, match="max_episode_steps must be an int >= 1 or None"):
+            TabletopEnv("stack", max_episode_steps=steps, obs_mode="state")
+    assert TabletopEnv("stack", max_episode_steps=7, obs_mode="state").max_episode_steps == 7
     env = TabletopEnv("stack", obs_mode="state")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action must be 5"):
@@ -364,35 +371,62 @@ def test_local_pairs_have_the_regions_baselines_anywhere_on_the_band():
         GenerateConfig(regime="diverse", repose_pairs="local").validate()
 
 
-def test_interrupted_generation_leaves_no_corrupt_dataset(tmp_path):
+def test_interrupted_generation_resumes_to_the_uninterrupted_dataset(tmp_path, capsys):
+    import shutil
+
     from lerobot.datasets import LeRobotDataset
 
     from argus_bench.tabletop.dataset import generate
     from argus_bench.generate import parse_args
 
-    root = tmp_path / "ds"
-    args = ["task=stack", "regime=fixed", "episodes=2", f"root={root}", "image_size=24", "workers=0", "progress=false"]
+    root, tmp = tmp_path / "ds", tmp_path / ".ds.incomplete"
+    args = ["task=stack", "regime=fixed", "episodes=3", f"root={root}", "image_size=24", "workers=0", "progress=false"]
+    simulated: list[int] = []
 
     def boom(i):
-        if i == 0:
+        simulated.append(i)
+        if i == 1:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         generate(parse_args(args), on_episode=boom)
-    assert not root.exists() and not (tmp_path / ".ds.incomplete").exists()
+    assert not root.exists() and tmp.exists()  # nothing at root; what was written waits in the hidden sibling
 
-    # a hard kill (SIGKILL, power loss) leaves the hidden temp dir behind: the next run restarts cleanly
-    leftover = tmp_path / ".ds.incomplete"
-    (leftover / "data").mkdir(parents=True)
-    (leftover / "data" / "half-written.parquet").write_bytes(b"PAR1 garbage")
+    # the next run simulates only episode 2 and ends with the dataset an uninterrupted run writes
+    simulated.clear()
+    capsys.readouterr()
+    summary = generate(parse_args(args), on_episode=simulated.append)
+    assert simulated == [2] and "after 2 of 3 demonstrations" in capsys.readouterr().out
+    assert not tmp.exists()
+    ref = generate(parse_args([*args[:3], f"root={tmp_path / 'ref'}", *args[4:]]))
+    assert summary["episodes"] == ref["episodes"] and summary["frames"] == ref["frames"]
+    a = LeRobotDataset("argus/bench_stack_fixed", root=root).hf_dataset.with_format("numpy")
+    b = LeRobotDataset("argus/bench_stack_fixed", root=tmp_path / "ref").hf_dataset.with_format("numpy")
+    for key in ("action", "observation.state", "episode_index", "frame_index"):
+        np.testing.assert_array_equal(np.stack(a[key]), np.stack(b[key]), err_msg=key)
+    with pytest.raises(ValueError, match="different or incomplete dataset"):  # PNG frames asked for as video
+        generate(parse_args([*args[:3], f"root={tmp_path / 'ref'}", *args[4:], "video=true"]))
+
+    # a leftover of another config, or one a hard kill tore, is deleted and the run restarts cleanly
+    shutil.rmtree(root)
+    (tmp / "data").mkdir(parents=True)
+    (tmp / "data" / "half-written.parquet").write_bytes(b"PAR1 garbage")
     summary = generate(parse_args(args))
-    assert not leftover.exists()
-    ds = LeRobotDataset("argus/bench_stack_fixed", root=root)
-    assert ds.num_episodes == 2 and len(ds) == summary["frames"]
+    assert not tmp.exists() and "removing the leftover" in capsys.readouterr().out
+    assert LeRobotDataset("argus/bench_stack_fixed", root=root).num_episodes == 3 == len(summary["episodes"])
 
     # overwrite swaps the complete new copy in
     summary2 = generate(parse_args([*args[:2], "episodes=1", *args[3:], "overwrite=true"]))
     assert LeRobotDataset("argus/bench_stack_fixed", root=root).num_episodes == 1 == len(summary2["episodes"])
+
+    # killed between the overwrite's two renames (root moved aside, the new copy complete): the next run
+    # finishes the swap instead of regenerating
+    os_replace = __import__("os").replace
+    os_replace(root, tmp_path / ".ds.old")
+    shutil.copytree(tmp_path / "ref", tmp)
+    simulated.clear()
+    assert len(generate(parse_args(args), on_episode=simulated.append)["episodes"]) == 3 and simulated == []
+    assert not tmp.exists() and not (tmp_path / ".ds.old").exists() and (root / "meta" / "argus_bench.json").is_file()
 
 
 def test_cli_help_lists_tasks(capsys):
@@ -409,6 +443,10 @@ def test_cli_help_lists_tasks(capsys):
         parse_args(["regime=random"])
     with pytest.raises(ValueError, match="episodes must be an integer"):
         parse_args(["episodes=ten"])
+    for bad, name in (("seed=-1", "seed must be >= 0"), ("workers=-7", "workers must be -1"),
+                      ("image_writer_threads=-2", "image_writer_threads must be >= 0")):
+        with pytest.raises(ValueError, match=name):
+            parse_args([bad, "root=x"])
     assert main(["task=nope"]) == 2
 
 
@@ -479,6 +517,10 @@ def test_evaluation_helper(tmp_path):
     assert idle.successes == {"b": 0}
     with pytest.raises(ValueError, match="regions"):
         evaluate_policy(Idle(), "pick_place", regions=("z",), env=env)
+    with pytest.raises(ValueError, match="seed must be >= 0"):
+        evaluate_policy(Idle(), "pick_place", regions=("b",), seed=-1)  # before any environment is built
+    with pytest.raises(ValueError, match="max_steps must be >= 1 or None"):
+        evaluate_policy(Idle(), "pick_place", regions=("b",), env=env, max_steps=0)
     env.close()
 
 
