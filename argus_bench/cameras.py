@@ -13,13 +13,13 @@ an evaluation episode's or a demonstration's pair of cameras from either.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from argus.geometry import intrinsics_from_fov, look_at, spherical_direction
+from argus.geometry import intrinsics_from_fov, invert_rigid, look_at, project_points, spherical_direction, transform_points
 
 CAMERA_NAMES = ("cam0", "cam1")
 """The two calibrated cameras every benchmark places per episode (dataset keys ``observation.images.<name>``)."""
@@ -48,6 +48,14 @@ def angle_between(p: tuple[float, ...], q: tuple[float, ...]) -> float:
 def intrinsics(fovy_deg: float, height: int, width: int) -> np.ndarray:
     """Pinhole ``K`` of a MuJoCo camera: fy = (H/2)/tan(fovy/2), fx = fy (square pixels), c = (W/2, H/2)."""
     return intrinsics_from_fov(fovy_deg, (height, width), dtype=torch.float64).numpy()
+
+
+def world_to_pixels(points: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """World points ``[N, 3]`` -> pixel coordinates ``[N, 2]`` of an OpenCV camera ``T_world_cam [4, 4]``, ``K [3, 3]``
+    (for figures; :mod:`argus.geometry` underneath)."""
+    f64 = dict(dtype=torch.float64)
+    cam = transform_points(invert_rigid(torch.as_tensor(T_world_cam, **f64)), torch.as_tensor(points, **f64))
+    return project_points(cam, torch.as_tensor(K, **f64))[0].numpy()
 
 
 def mujoco_cam_quat(T_world_cam: np.ndarray) -> np.ndarray:
@@ -156,6 +164,11 @@ class Band:
             float(np.degrees(np.arcsin(s))),
             float(rng.uniform(*self.distance)),
         )
+
+
+def azimuth_extent(regions: Mapping[str, Region]) -> tuple[float, float]:
+    """(lowest, highest) azimuth (degrees) covered by the union of ``regions``."""
+    return min(r.azimuth_range()[0] for r in regions.values()), max(r.azimuth_range()[1] for r in regions.values())
 
 
 def draw_pair(source: Region | Band, rng: np.random.Generator, look_at: Sequence[float], min_separation: float,

@@ -14,6 +14,7 @@ from PIL import Image, ImageDraw
 
 from argus.cli import parse_kv, run_tool, to_int
 from argus_bench.tabletop.cameras import BAND, FIXED_POSES, REGIONS, CameraPose
+from argus_bench.cameras import world_to_pixels
 from argus_bench.render import colorize_depth
 from argus_bench.tabletop.env import TabletopEnv
 from argus_bench.tabletop.scene import WORKSPACE_CENTER
@@ -25,14 +26,6 @@ REGION_COLORS = {
     "d": (40, 120, 220),
     "e": (150, 70, 200),
 }
-
-
-def _project(points: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """World points ``[N, 3]`` -> pixel coordinates ``[N, 2]`` (OpenCV pinhole)."""
-    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    pc = (points - t) @ R  # world -> camera: R^T (p - t)
-    uv = pc[:, :2] / pc[:, 2:3]
-    return uv * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
 
 
 def _eye(az: float, el: float, dist: float) -> np.ndarray:
@@ -56,7 +49,7 @@ def top_down(env: TabletopEnv, size: int = 560, samples_per_region: int = 12, se
     arc = np.linspace(*BAND.azimuth, 90)
     for dist in BAND.distance:
         pts = np.stack([_eye(a, el_mid, dist) for a in arc])
-        draw.line([tuple(p) for p in _project(pts, T, K)], fill=(255, 255, 255, 150), width=2)
+        draw.line([tuple(p) for p in world_to_pixels(pts, T, K)], fill=(255, 255, 255, 150), width=2)
     for name, reg in REGIONS.items():
         col = REGION_COLORS[name]
         ts = np.linspace(0, 2 * np.pi, 60)
@@ -67,20 +60,20 @@ def top_down(env: TabletopEnv, size: int = 560, samples_per_region: int = 12, se
                 for t in ts
             ]
         )
-        poly = [tuple(p) for p in _project(pts, T, K)]
+        poly = [tuple(p) for p in world_to_pixels(pts, T, K)]
         draw.polygon(poly, fill=(*col, 70), outline=(*col, 255))
         for _ in range(samples_per_region // 2):
             for p in reg.sample_pair(rng):
-                u, v = _project(np.asarray([p.eye]), T, K)[0]
+                u, v = world_to_pixels(np.asarray([p.eye]), T, K)[0]
                 draw.ellipse([u - 3, v - 3, u + 3, v + 3], fill=(*col, 255))
-        lab = _project(_eye(reg.azimuth, reg.elevation, reg.distance[1] + 0.1)[None], T, K)[0]
+        lab = world_to_pixels(_eye(reg.azimuth, reg.elevation, reg.distance[1] + 0.1)[None], T, K)[0]
         draw.text(
             (lab[0] - 6, lab[1] - 6), f"({name})", fill=(255, 255, 255, 255), stroke_width=2, stroke_fill=(0, 0, 0, 255)
         )
     for p in FIXED_POSES:
-        u, v = _project(np.asarray([p.eye]), T, K)[0]
+        u, v = world_to_pixels(np.asarray([p.eye]), T, K)[0]
         draw.rectangle([u - 5, v - 5, u + 5, v + 5], outline=(255, 255, 255, 255), width=2)
-    base = _project(np.zeros((1, 3)), T, K)[0]
+    base = world_to_pixels(np.zeros((1, 3)), T, K)[0]
     draw.text(
         (base[0] + 12, base[1] - 6),
         "robot base (world origin)",
@@ -88,7 +81,7 @@ def top_down(env: TabletopEnv, size: int = 560, samples_per_region: int = 12, se
         stroke_width=2,
         stroke_fill=(0, 0, 0, 255),
     )
-    c = _project(WORKSPACE_CENTER[None], T, K)[0]
+    c = world_to_pixels(WORKSPACE_CENTER[None], T, K)[0]
     draw.line([c[0] - 6, c[1], c[0] + 6, c[1]], fill=(255, 255, 255, 255), width=2)
     draw.line([c[0], c[1] - 6, c[0], c[1] + 6], fill=(255, 255, 255, 255), width=2)
     draw.text(

@@ -94,4 +94,4 @@ def spherical_of(pose: CameraPose, look_at: Sequence[float], unit: float = 1.0) 
 
 def regions_azimuth_span() -> tuple[float, float]:
     """(lowest, highest) azimuth (degrees) covered by the union of the five regions."""
-    return min(r.azimuth_range()[0] for r in REGIONS.values()), max(r.azimuth_range()[1] for r in REGIONS.values())
+    return shared.azimuth_extent(REGIONS)

@@ -105,9 +105,11 @@ class MetaWorldEnv(BenchmarkEnv):
         return self.data.mocap_pos[self._mocap].copy()
 
     def hand_pos(self) -> np.ndarray:
+        """The hand's measured position ``[3]`` (Meta-World's state), world m."""
         return np.asarray(self._raw_obs[:3], float).copy()
 
     def state(self) -> np.ndarray:
+        """``observation.state`` ``[4]`` float32: hand x, y, z (world m) and the gripper's opening."""
         return np.asarray(self._raw_obs[:4], np.float32).copy()
 
     # -- the benchmark's parts of BenchmarkEnv ------------------------------------------------
@@ -125,7 +127,10 @@ class MetaWorldEnv(BenchmarkEnv):
         self._success = bool(mw.evaluate_state(raw, np.zeros(4, np.float32))[1]["success"])
 
     # -- gym API -----------------------------------------------------------------------------
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """One control step: ``action [4]`` = hand target x, y, z (world m, absolute) and grab effort in [-1, 1],
+        reached through :data:`SUBSTEPS` Meta-World steps. Returns gymnasium's (observation, reward = success,
+        terminated = success, truncated, info)."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (4,) or not np.isfinite(a).all():
             raise ValueError(f"action must be 4 finite numbers [x, y, z, grab_effort]; got {np.shape(action)} {action!r}")

@@ -25,17 +25,12 @@ from argus_bench import STUDY_TASKS
 from argus_bench.metaworld.cameras import BAND, FIXED_SPHERICAL, REGIONS, CameraPose, pose_at, sample_pair
 from argus_bench.metaworld.env import MetaWorldEnv
 from argus_bench.metaworld.tasks import TASKS, WORKING_BOXES, workspace_box
+from argus_bench.cameras import world_to_pixels
 from argus_bench.render import colorize_depth
 
 REGION_COLORS = {"a": (230, 60, 50), "b": (245, 160, 30), "c": (60, 170, 80), "d": (40, 120, 220), "e": (150, 70, 200)}
 CANONICAL_DIRECTION = (18.0, 55.0)
 """configs/dataset/metaworld.yaml ``canonical.direction``."""
-
-
-def _project(points: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """World points ``[N, 3]`` -> pixels ``[N, 2]`` (OpenCV pinhole)."""
-    pc = (points - T_world_cam[:3, 3]) @ T_world_cam[:3, :3]
-    return pc[:, :2] / pc[:, 2:3] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
 
 
 def top_down(env: MetaWorldEnv, size: int = 480, samples: int = 12, seed: int = 0) -> Image.Image:
@@ -52,26 +47,26 @@ def top_down(env: MetaWorldEnv, size: int = 480, samples: int = 12, seed: int = 
     el = float(np.mean(BAND.elevation))
     for dist in BAND.distance:
         arc = np.stack([pose_at((a, el, dist), c, unit=env.view_unit).eye for a in np.linspace(*BAND.azimuth, 90)])
-        draw.line([tuple(p) for p in _project(arc, T, K)], fill=(255, 255, 255, 170), width=2)
+        draw.line([tuple(p) for p in world_to_pixels(arc, T, K)], fill=(255, 255, 255, 170), width=2)
     rng = np.random.default_rng(seed)
     for name, region in REGIONS.items():
         col = REGION_COLORS[name]
         for _ in range(samples):
             for p in sample_pair(name, rng, c, env.view_unit):
-                u, v = _project(np.asarray([p.eye]), T, K)[0]
+                u, v = world_to_pixels(np.asarray([p.eye]), T, K)[0]
                 draw.ellipse((u - 4, v - 4, u + 4, v + 4), fill=(*col, 230), outline=(0, 0, 0, 160))
-        u, v = _project(np.asarray([pose_at((region.azimuth, region.elevation, 1.38), c, unit=env.view_unit).eye]), T, K)[0]
+        u, v = world_to_pixels(np.asarray([pose_at((region.azimuth, region.elevation, 1.38), c, unit=env.view_unit).eye]), T, K)[0]
         draw.text((u - 8, v - 6), f"({name})", fill=(*col, 255))
     for s in FIXED_SPHERICAL:
-        u, v = _project(np.asarray([pose_at(s, c, unit=env.view_unit).eye]), T, K)[0]
+        u, v = world_to_pixels(np.asarray([pose_at(s, c, unit=env.view_unit).eye]), T, K)[0]
         draw.rectangle((u - 6, v - 6, u + 6, v + 6), outline=(0, 0, 0, 255), width=2)
     lo, hi = (np.asarray(b, float) for b in WORKING_BOXES[env.task_name])
     box = np.array([[lo[0], lo[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0], [lo[0], hi[1], 0], [lo[0], lo[1], 0]])
-    draw.line([tuple(p) for p in _project(box, T, K)], fill=(255, 255, 255, 220), width=1)
-    u, v = _project(np.asarray([c]), T, K)[0]
+    draw.line([tuple(p) for p in world_to_pixels(box, T, K)], fill=(255, 255, 255, 220), width=1)
+    u, v = world_to_pixels(np.asarray([c]), T, K)[0]
     draw.line((u - 6, v, u + 6, v), fill=(255, 255, 255, 255), width=2)
     draw.line((u, v - 6, u, v + 6), fill=(255, 255, 255, 255), width=2)
-    u, v = _project(np.zeros((1, 3)), T, K)[0]
+    u, v = world_to_pixels(np.zeros((1, 3)), T, K)[0]
     draw.text((u - 14, min(v, size - 14)), "robot", fill=(255, 255, 255, 255))
     return img
 

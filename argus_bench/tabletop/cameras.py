@@ -142,6 +142,5 @@ def resolve_cameras(cameras: object, rng: np.random.Generator, fovy: float = DEF
 
 def regions_azimuth_span() -> float:
     """Total azimuth (degrees) covered by the union of the five regions."""
-    lo = min(r.azimuth_range()[0] for r in REGIONS.values())
-    hi = max(r.azimuth_range()[1] for r in REGIONS.values())
+    lo, hi = shared.azimuth_extent(REGIONS)
     return hi - lo

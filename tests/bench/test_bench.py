@@ -145,6 +145,17 @@ def test_camera_poses_can_be_set_exactly():
     env.close()
 
 
+def test_world_to_pixels_puts_the_look_at_point_at_the_principal_point():
+    from argus_bench.cameras import intrinsics, world_to_pixels
+
+    pose, K = CameraPose((1.1, 0.3, 0.5), target=(0.5, 0.0, 0.0)), intrinsics(45.0, 48, 64)
+    T = pose.T_world_cam()
+    right = T[:3, 3] + 2.0 * T[:3, 2] + 0.1 * T[:3, 0]  # 2 m ahead, 0.1 m right: u = cx + fx * 0.05
+    uv = world_to_pixels(np.stack([np.asarray(pose.target), right]), T, K)
+    np.testing.assert_allclose(uv[0], K[:2, 2], atol=1e-9)
+    np.testing.assert_allclose(uv[1], [K[0, 2] + K[0, 0] * 0.05, K[1, 2]], atol=1e-9)
+
+
 # ---------------------------------------------------------------------------------------------
 # experts and the environment
 
