@@ -344,17 +344,19 @@ def _resume(tmp: Path, repo_id: str, identity: Mapping[str, Any], episodes: int,
         return None, fresh
     why = "it holds no progress record"
     try:
-        state = json.loads((tmp / PROGRESS).read_text())
-        if state.get("identity") != dict(identity):
+        state = json.loads((tmp / PROGRESS).read_text()) if (tmp / PROGRESS).is_file() else None
+        if state is not None and state.get("identity") != dict(identity):
             why = "it was written with another generation config"
-        else:
+        elif state is not None:
             ds = LeRobotDataset.resume(repo_id, root=tmp, image_writer_threads=image_writer_threads, **encoders)
             k, have = ds.meta.total_episodes, state["episodes"]
             if k <= len(have) and k <= episodes and ds.meta.total_frames == sum(e["length"] for e in have[:k]):
                 state["episodes"] = have[:k]
                 print(f"resuming the interrupted run in {tmp} after {k} of {episodes} demonstrations")
                 return ds, state
-            why = f"its {k} episodes do not match the {len(have)} recorded (or the {episodes} asked for)"
+            why = (f"it holds {k} demonstrations, more than the {episodes} asked for" if k > episodes else
+                   f"its {k} episodes ({ds.meta.total_frames} frames) do not match its progress record")
+            ds.finalize()  # stops its writer before the directory goes
     except Exception as e:  # noqa: BLE001 - whatever is torn, the run restarts
         why = f"it cannot be reopened ({type(e).__name__}: {e})"
     print(f"removing the leftover of an interrupted run ({why}): {tmp}")
