@@ -224,7 +224,8 @@ def write_dataset(
     run is resumed), each a dict with ``episode``, ``seed``, ``attempt`` (failed expert attempts before
     it), ``frames`` (env observations + ``action``), ``cameras`` and ``instruction``. ``config`` (the
     generation config) is stored in the summary; an existing complete dataset whose config matches it on
-    ``same_keys`` (key -> default when the stored config lacks it) is kept as it is unless ``overwrite``.
+    ``same_keys`` (key -> default when the stored config lacks it) and on ``video`` is kept as it is unless
+    ``overwrite``; an unfinished one that matches on them (``episodes`` aside) is resumed.
     ``extra`` is merged into the summary (``meta/argus_bench.json``), which is returned.
     ``on_episode(i)`` is called after episode ``i`` is saved (progress hooks, interruption tests).
     """
@@ -244,29 +245,28 @@ def write_dataset(
         )
     datasets.disable_progress_bars()
     root = Path(root).expanduser().resolve()
+    keys = {**dict(same_keys), "video": False}  # the storage format is part of what a dataset is, on every benchmark
+
+    def matches(marker: dict[str, Any] | None) -> bool:
+        return marker is not None and all(marker.get("config", {}).get(k, d) == config.get(k) for k, d in keys.items())
+
     done = read_marker(root)
     if root.exists():
-        stored = (done or {}).get("config", {})
-        same = done is not None and all(stored.get(k, d) == config.get(k) for k, d in same_keys.items())
-        if same and not overwrite:
+        if matches(done) and not overwrite:
             print(f"{root} already holds this complete dataset; nothing to do (overwrite=true to regenerate)")
-            if hasattr(demos, "close"):
-                demos.close()
             return done  # type: ignore[return-value]
         if not overwrite:
             raise ValueError(
                 f"root {root} exists and holds a different or incomplete dataset; pass overwrite=true or another root"
             )
     tmp = root.parent / f".{root.name}.incomplete"
-    finished = read_marker(tmp)
-    if not root.exists() and finished is not None and all(  # killed between the two renames of an overwrite
-            finished.get("config", {}).get(k, d) == config.get(k) for k, d in same_keys.items()):
+    if not root.exists() and matches(read_marker(tmp)):  # killed between the two renames of an overwrite
         os.replace(tmp, root)
         shutil.rmtree(root.parent / f".{root.name}.old", ignore_errors=True)
         return read_marker(root)  # type: ignore[return-value]
     root.parent.mkdir(parents=True, exist_ok=True)
     encoders = {"depth_encoder": depth_encoder()} if video else {}
-    identity = {k: config.get(k) for k in (*same_keys, "video") if k != "episodes"}
+    identity = {k: config.get(k) for k in keys if k != "episodes"}
     ds, state = _resume(tmp, repo_id, identity, episodes, image_writer_threads, encoders)
     if ds is None:
         ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features, root=tmp, robot_type=robot_type,

@@ -89,7 +89,7 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     dropped demonstrations.
     """
     cfg.validate()
-    keys = ("task", "regime", "episodes", "seed", "image_size", "video")
+    keys = ("task", "regime", "episodes", "seed", "image_size")
     args = [(cfg.task, int(cfg.image_size), cfg.regime, int(cfg.seed), i, cfg.max_attempts) for i in range(cfg.episodes)]
     size = (int(cfg.image_size), int(cfg.image_size))
     extra = {

@@ -119,7 +119,7 @@ def generate(cfg: GenerateConfig, on_episode: Callable[[int], None] | None = Non
     Returns the generation summary that is also stored in ``meta/argus_bench.json``.
     """
     cfg.validate()
-    keys = ("task", "regime", "episodes", "seed", "image_size", "video", "repose_every", "repose_pairs")
+    keys = ("task", "regime", "episodes", "seed", "image_size", "repose_every", "repose_pairs")
     args = [(cfg.task, int(cfg.image_size), cfg.regime, int(cfg.seed), i, cfg.max_attempts, cfg.repose_every,
              cfg.repose_pairs) for i in range(cfg.episodes)]
     h = w = int(cfg.image_size)
