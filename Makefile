@@ -7,7 +7,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	$$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo $$p; break; }; done)
 STAMP := $(VENV)/.installed
 
-.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all bench bench-vggt bench-sim bench-train bench-eval bench-canonical data-bench vggt-bench vggt-bench-data vggt-bench-mixed-data vggt-bench-mixed vggt-bench-mixed-ft vggt-bench-eq1 clean
+.PHONY: install sysdeps demo quickstart cpu-recipe study report test test-slow test-all perf perf-vggt perf-sim perf-train perf-eval perf-canonical data-tabletop vggt-tabletop-data vggt-tabletop vggt-tabletop-mixed-data vggt-tabletop-mixed vggt-tabletop-mixed-ft vggt-tabletop-eq1 clean
 
 # MuJoCo renders headless through EGL (Mesa's llvmpipe on CPU-only machines, the driver on GPUs);
 # FFmpeg's libraries let torchcodec load (LeRobot's video datasets decode fast; no traceback on import).
@@ -42,33 +42,33 @@ test-slow: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -q -m ''
 
-bench: $(STAMP)
-	$(PY) benchmarks/render.py
+perf: $(STAMP)
+	$(PY) perf/render.py
 
-bench-vggt: $(STAMP)
-	$(PY) benchmarks/vggt.py
+perf-vggt: $(STAMP)
+	$(PY) perf/vggt.py
 
-bench-sim: $(STAMP)
-	$(PY) benchmarks/sim.py
+perf-sim: $(STAMP)
+	$(PY) perf/sim.py
 
-bench-train: $(STAMP)
-	$(PY) benchmarks/train.py
+perf-train: $(STAMP)
+	$(PY) perf/train.py
 
-bench-eval: $(STAMP)
-	$(PY) benchmarks/eval.py
+perf-eval: $(STAMP)
+	$(PY) perf/eval.py
 
-bench-canonical: $(STAMP)
-	$(PY) benchmarks/canonical.py
+perf-canonical: $(STAMP)
+	$(PY) perf/canonical.py
 
 ## 100 diverse-regime demonstrations per task (about 3 minutes each on 2 cores).
-data-bench: $(STAMP)
-	$(PY) -m argus_bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
-	$(PY) -m argus_bench.generate task=stack regime=diverse episodes=100 root=data/bench_stack_diverse
+data-tabletop: $(STAMP)
+	$(PY) -m argus_bench.generate task=pick_place regime=diverse episodes=100 root=data/tabletop_pick_place_diverse
+	$(PY) -m argus_bench.generate task=stack regime=diverse episodes=100 root=data/tabletop_stack_diverse
 
 ## The training quick-start: a small dataset, a short DP + ARGUS run, its closed-loop evaluation.
 quickstart: $(STAMP)
-	$(PY) -m argus_bench.generate task=pick_place regime=fixed episodes=10 root=data/bench_pick_place_fixed image_size=64
-	$(PY) train.py experiment=smoke dataset=bench dataset.regime=fixed preprocess=argus steps=200 hydra.run.dir=outputs/quickstart
+	$(PY) -m argus_bench.generate task=pick_place regime=fixed episodes=10 root=data/tabletop_pick_place_fixed image_size=64
+	$(PY) train.py experiment=smoke dataset=tabletop dataset.regime=fixed dataset.root=data/tabletop_pick_place_fixed preprocess=argus steps=200 hydra.run.dir=outputs/quickstart
 	$(PY) eval.py checkpoint=outputs/quickstart/checkpoints/last.pt env.episodes_per_region=2
 
 ## The CPU recipe (docs/cpu_recipe.md): DP + ARGUS that learns pick_place on 2 cores (30-45 min), then its evaluation.
@@ -78,11 +78,11 @@ cpu-recipe: $(STAMP)
 
 ## RGB-only ARGUS: a small VGGT trained from scratch on the benchmark's diverse demonstrations of both tasks, their
 ## camera pair re-drawn every 4 frames (about 10 min of data, 55-70 min for 8,000 steps on 2 cores), copied to
-## checkpoints/vggt_bench (the committed one; make vggt-bench-eq1), and its canonical views from RGB alone compared
+## checkpoints/vggt_bench (the committed one; make vggt-tabletop-eq1), and its canonical views from RGB alone compared
 ## with those from sensor depth (results/vggt_bench/canonical_repose.json). The first model (one pair per
 ## demonstration): vggt_experiment=bench, results/vggt_bench/canonical.json.
 VGGT_DATA = regime=diverse image_size=64 repose_every=4
-vggt-bench-data: $(STAMP)
+vggt-tabletop-data: $(STAMP)
 	$(PY) -m argus_bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_diverse_repose4_cpu64 $(VGGT_DATA)
 	$(PY) -m argus_bench.generate task=stack episodes=200 root=data/vggt_stack_diverse_repose4_cpu64 $(VGGT_DATA)
 
@@ -97,26 +97,26 @@ endef
 
 ## The benchmark VGGT, calibration-conditioned (the known cameras through a zero-initialised adapter; depth in
 ## units of the known baseline): checkpoints/vggt_bench_calib/. Resumable: run it again to go on.
-vggt-bench: vggt-bench-data
+vggt-tabletop: vggt-tabletop-data
 	$(call vggt-bench-model,bench_calib)
 
 ## Region-sized camera pairs anywhere on the band (about 11 min), for the calibrated model trained on both kinds of pair.
-vggt-bench-mixed-data: vggt-bench-data
+vggt-tabletop-mixed-data: vggt-tabletop-data
 	$(PY) -m argus_bench.generate task=pick_place episodes=800 root=data/vggt_pick_place_local_repose4_cpu64 $(VGGT_DATA) repose_pairs=local
 	$(PY) -m argus_bench.generate task=stack episodes=200 root=data/vggt_stack_local_repose4_cpu64 $(VGGT_DATA) repose_pairs=local
 
 ## The calibrated benchmark VGGT on band + region-sized pairs (73 min on 1 core): checkpoints/vggt_bench_calib_mixed,
 ## results/vggt_bench/canonical_calib_mixed.json; the study row dp_argus_vggt_calib_mixed uses it.
-vggt-bench-mixed: vggt-bench-mixed-data
+vggt-tabletop-mixed: vggt-tabletop-mixed-data
 	$(call vggt-bench-model,bench_calib_mixed)
 
 ## The same, warm-started from the committed equation-1 model (4000 steps, 26 min on 1 core): its depth shape stays
 ## (0.055 AbsRel at each view's best scale), its scale does not improve; results/vggt_bench/canonical_calib_mixed_ft.json.
-vggt-bench-mixed-ft: vggt-bench-mixed-data
+vggt-tabletop-mixed-ft: vggt-tabletop-mixed-data
 	$(call vggt-bench-model,bench_calib_mixed_ft)
 
 ## The committed equation-1 model (checkpoints/vggt_bench/, which committed results name), as it was trained.
-vggt-bench-eq1: vggt-bench-data
+vggt-tabletop-eq1: vggt-tabletop-data
 	$(PY) -m training.vggt.train vggt_experiment=bench_repose resume=true
 	rm -rf checkpoints/vggt_bench && mkdir -p checkpoints && cp -r outputs/vggt_bench_repose/export checkpoints/vggt_bench
 	$(PY) -m study reconstruction weights=checkpoints/vggt_bench

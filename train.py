@@ -27,23 +27,21 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-import policies.hydra_schemas  # noqa: F401 - registers the policy config schemas (configs/policy/*.yaml build on them)
+import runner.schemas  # noqa: F401 - registers the policy config schemas (configs/policy/*.yaml build on them)
+from runner.errors import exit_with_error
+from runner.train_loop import train
 
 log = logging.getLogger("argus.train")
 
 
 @hydra.main(version_base="1.3", config_path="configs", config_name="train")
 def main(cfg: DictConfig) -> float | None:
-    from policies.training import train
-
     if cfg.get("torch_threads"):
         torch.set_num_threads(int(cfg.torch_threads))
     try:
         out = train(cfg)
     except ValueError as e:  # bad input / config: one clear line, no traceback maze
-        log.error("%s", e)
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+        exit_with_error(log, e)
     log.info("done: %d steps, final loss %.4f, %.1f samples/s, checkpoint %s",
              out["steps"], out["losses"][-1] if out["losses"] else float("nan"), out["samples_per_s"], out["checkpoint"])
     return out["losses"][-1] if out["losses"] else None

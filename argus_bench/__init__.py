@@ -24,13 +24,6 @@ BENCHMARK_TASKS: dict[str, tuple[str, ...]] = {
                   "bin-picking-v3", "assembly-v3", "pick-out-of-hole-v3"),
 }
 """Every benchmark's task names (kept here so that listing them imports no simulator)."""
-STUDY_TASKS: dict[str, tuple[str, ...]] = {
-    "tabletop": ("pick_place",),
-    "metaworld": ("pick-place-v3", "peg-insert-side-v3", "shelf-place-v3", "pick-place-wall-v3", "push-v3"),
-}
-"""The viewpoint study's tasks per benchmark: what ``python -m study run benchmark=<b>`` trains unless told
-``tasks=``, and the rows of the benchmark's figures."""
-
 
 def env_id(task: str) -> str:
     """The gym id of a task: ``gym_argus_bench/<task>``."""

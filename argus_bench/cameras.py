@@ -27,6 +27,9 @@ CAMERA_NAMES = ("cam0", "cam1")
 DEFAULT_FOVY = 45.0
 """Vertical field of view (degrees) of every benchmark camera."""
 
+MIN_IMAGE_PX = 8
+"""The smallest camera image the benchmarks render: every command that takes an image size checks against it."""
+
 
 def wrap_azimuth(a: float) -> float:
     """An angle (degrees) in [-180, 180)."""

@@ -29,6 +29,7 @@ import numpy as np
 
 from argus.io import atomic_write_text
 from argus.schema import DEPTH_INFO, K_INFO, ROBOT_BASE, T_INFO, is_depth_key
+from argus_bench.cameras import MIN_IMAGE_PX
 
 MARKER = "meta/argus_bench.json"
 """Written last into a complete dataset: generation config and per-episode seeds/cameras."""
@@ -79,8 +80,8 @@ class GenerateConfig:
             raise ValueError(f"regime must be one of {list(self.REGIMES)}; got {self.regime!r}")
         if self.episodes < 1:
             raise ValueError(f"episodes must be >= 1; got {self.episodes}")
-        if not 16 <= self.image_size <= 1024:
-            raise ValueError(f"image_size must be in [16, 1024]; got {self.image_size}")
+        if not MIN_IMAGE_PX <= self.image_size <= 1024:
+            raise ValueError(f"image_size must be in [{MIN_IMAGE_PX}, 1024]; got {self.image_size}")
         if not self.root:
             raise ValueError("root must be a directory path; got ''")
         if self.max_attempts < 1:

@@ -23,7 +23,7 @@ import numpy as np
 
 from argus.schema import K_key, STATE, T_key, depth_key, image_key
 from argus_bench import _gl  # noqa: F401  (must run before mujoco is imported)
-from argus_bench.cameras import CAMERA_NAMES, CameraPose, mujoco_cam_quat
+from argus_bench.cameras import CAMERA_NAMES, MIN_IMAGE_PX, CameraPose, mujoco_cam_quat
 from argus_bench.render import RGBDRenderer
 
 import mujoco  # noqa: E402
@@ -34,7 +34,7 @@ RESET_OPTIONS = ("cameras", "object_seed", "camera_seed")
 
 
 def image_hw(image_size: int | tuple[int, int] | list[int]) -> tuple[int, int]:
-    """``(height, width)`` from an int (square) or a pair, each at least 8 px."""
+    """``(height, width)`` from an int (square) or a pair, each at least :data:`MIN_IMAGE_PX`."""
     def is_int(v: Any) -> bool:
         return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
@@ -44,8 +44,9 @@ def image_hw(image_size: int | tuple[int, int] | list[int]) -> tuple[int, int]:
         hw = (int(image_size[0]), int(image_size[1]))
     else:
         hw = None
-    if hw is None or min(hw) < 8:
-        raise ValueError(f"image_size must be an int >= 8 or (height, width) of ints >= 8; got {image_size!r}")
+    if hw is None or min(hw) < MIN_IMAGE_PX:
+        raise ValueError(f"image_size must be an int >= {MIN_IMAGE_PX} or (height, width) of ints >= {MIN_IMAGE_PX}; "
+                         f"got {image_size!r}")
     return hw
 
 

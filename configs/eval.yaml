@@ -3,7 +3,7 @@
 # env.seed picks a family of layouts and cameras: 1 = validation (choose hyper-parameters), 0 = the reported one.
 defaults:
   - paths: default
-  - env: bench
+  - env: tabletop
   - _self_
 
 checkpoint: null                # a training checkpoint (or expert=true)

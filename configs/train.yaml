@@ -2,12 +2,12 @@
 # Resume a killed run: python train.py <same overrides> hydra.run.dir=<its directory> resume=true
 defaults:
   - paths: default
-  - canonical: perspective          # before dataset: dataset/bench.yaml switches it to fit
-  - dataset: synthetic
+  - canonical: perspective          # before dataset: dataset/tabletop.yaml switches it to fit
+  - dataset: tabletop              # the MuJoCo tabletop benchmark (its default root is generated on first use)
   - policy: dp
   - preprocess: argus
   - reconstruction: depth
-  - env: none
+  - env: tabletop
   - logger: none
   - _self_
   - experiment: null
@@ -23,12 +23,13 @@ steps: 100000
 batch_size: 64
 num_workers: 4
 progress: true
+allow_slow: false               # true: keep going on a CPU when the run would take more than a day (else: stop, naming experiment=cpu)
 resume: false                   # continue from <output_dir>/checkpoints/last.pt
 checkpoint_path: null           # or resume from this checkpoint file
 save_freq: 5000
 keep_freq: 0                    # >0: also keep checkpoints/step_<N>.pt (weights + EMA) every N steps, for learning curves
 log_freq: 50
-eval_freq: 0                    # closed-loop evaluation every N steps (needs env=bench)
+eval_freq: 0                    # closed-loop evaluation every N steps (needs env=tabletop)
 method: null                    # the run's name in results tables (null: task_name, e.g. dp_argus)
 
 final_eval:                     # after the last step: eval.py on last.pt (EMA), results in <output_dir>/eval_final
@@ -36,7 +37,6 @@ final_eval:                     # after the last step: eval.py on last.pt (EMA),
   regions: [fixed, a, b, c, d, e]   # the training cameras (a diagnostic) and the paper's five regions
   episodes_per_region: 10
   seed: 0                       # 0 = the reported layouts; 1 = validation
-  publish: false                # also write <paths.results_dir>/<task>/<regime>/<method>/seed<S>.json (the study's cell)
   results_file: null            # or write it here
   lock: null                    # a file: evaluations holding it take turns (python -m study run passes one)
 
@@ -58,7 +58,7 @@ value_checks: true              # false: skip the layer's checks of input *value
 precompute_views: false         # preprocess=argus: render each frame's canonical view once, in memory, before training
 
 cache:
-  enabled: false                # train DP on the precomputed canonical view (python -m policies.cache)
+  enabled: false                # train DP on the precomputed canonical view (python -m runner.view_cache)
   root: ${paths.cache_dir}
   raw: true                     # false: keep only the canonical view (no raw images / depth): for stock lerobot-train
 

@@ -1,18 +1,16 @@
-"""Policy heads on ARGUS and baseline preprocessing (LeRobot-style configuration / modeling).
+"""The policy heads, LeRobot-style (configuration / modeling / processor per head), on ARGUS and baseline preprocessing.
 
 - :mod:`policies.dp`: Diffusion Policy on LeRobot 0.6's modules (``preprocess=argus|none|kyc|vista_depth``).
 - :mod:`policies.dda`: 3D Diffuser Actor (sensor depth or ARGUS's aligned cloud).
 - :mod:`policies.base`: what the heads share as LeRobot policies (``argus_dp`` / ``argus_dda``);
-  :mod:`policies.processor`: their LeRobot processor pipelines; :mod:`policies.export`: the
-  ``pretrained_model/`` folder train.py writes beside its checkpoints.
-- :mod:`policies.preprocess`: the preprocessing variants; :mod:`policies.training`: the loop behind
-  ``train.py``; :mod:`policies.evaluation`: ``eval.py``; :mod:`policies.synthetic`: a tiny dataset.
+  :mod:`policies.preprocess`: the preprocessing variants; :mod:`policies.lerobot_pipeline`: their LeRobot
+  processor pipelines; :mod:`policies.weights`: state dicts without the frozen reconstruction, EMA pairs, strict load;
+  :mod:`policies.stats` / :mod:`policies.features`: normalisation statistics and the streams a head reads.
 
-Importing the package registers the heads' config schemas with Hydra (:mod:`policies.hydra_schemas`;
-``configs/policy/*.yaml`` build on them).
+Training, evaluation and checkpoints are the run machinery's (:mod:`runner`), above the heads.
 """
 
-from policies import hydra_schemas  # noqa: F401 - registers schema/policy/{dp,dda} with Hydra
-from policies.factory import make_policy
+from policies.dda import DDAConfig, DDAPolicy, DiffuserActorHead
+from policies.dp import DiffusionPolicyHead, DPConfig, DPPolicy
 
-__all__ = ["make_policy"]
+__all__ = ["DDAConfig", "DDAPolicy", "DPConfig", "DPPolicy", "DiffuserActorHead", "DiffusionPolicyHead"]

@@ -1,5 +1,5 @@
 """What the LeRobot-native heads (``argus_dp``, ``argus_dda``) share: config base, preprocessing from the config,
-features <-> dims, statistics, saving / loading, and their configs as Hydra nodes (:mod:`policies.hydra_schemas`).
+features <-> dims, statistics, saving / loading, and their configs as Hydra nodes (:mod:`runner.schemas`).
 
 A head's config is a LeRobot ``PreTrainedConfig`` that rebuilds the whole policy on its own: its
 ``preprocess`` field holds the preprocessing as a Hydra node (``_target_`` + arguments, e.g.
@@ -13,24 +13,35 @@ module. Normalisation (min-max of state and action) lives inside the heads, not 
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
+from huggingface_hub import save_torch_state_dict
+from hydra.utils import get_class, instantiate
 from lerobot.configs import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.optim.optimizers import AdamWConfig
+from lerobot.optim.schedulers import DiffuserSchedulerConfig
+from safetensors.torch import load_file
 from torch import Tensor, nn
 
 from argus.schema import ACTION, STATE, check_depth_unit, depth_key, image_key
+from policies.preprocess import Preprocess
+from policies.presets import compose_preset
+from policies.stats import compute_stats
+from policies.weights import load_weights, policy_state_dict
 
-__all__ = ["ArgusPolicyConfig", "ArgusPolicyMixin", "DEFAULT_PREPROCESS", "build_preprocess", "hydra_node", "preprocess_node",
+__all__ = ["ArgusPolicyConfig", "ArgusPolicyMixin", "OPTIM_PRESET", "build_preprocess", "hydra_node", "preprocess_node",
            "with_policy_defaults"]
 
-DEFAULT_PREPROCESS = "argus"
-"""The preprocessing of a config that names none: ``configs/preprocess/argus.yaml`` composed for ``dataset=bench``."""
+OPTIM_PRESET: dict[str, Any] = {"lr": 1.0e-4, "betas": (0.95, 0.999), "eps": 1.0e-8, "weight_decay": 1.0e-6,
+                                 "grad_clip_norm": 10.0, "scheduler": "cosine", "warmup_steps": 500}
+"""LeRobot's optimizer and scheduler presets for the heads: ``configs/train.yaml``'s ``optim`` defaults (a test keeps them
+equal), written here so that a head installed outside a checkout needs no app config."""
 
 #: PreTrainedConfig's own fields (device, hub, features, ...): LeRobot sets them, Hydra's ``policy`` node leaves
 #: them out; ``n_obs_steps`` is a head hyper-parameter and stays in
@@ -42,38 +53,20 @@ _RUNTIME_FIELDS = frozenset({"preprocess", "depth_unit"})
 def preprocess_node(spec: Mapping[str, Any] | str | None) -> dict[str, Any]:
     """The preprocessing's Hydra node from a config's ``preprocess`` field.
 
-    ``spec``: a node (``{"_target_": ..., ...}``), or a preset ``"<name> [hydra overrides ...]"`` composed
-    from ``configs/train.yaml`` with ``dataset=bench preprocess=<name>`` (e.g. ``"argus"``, ``"none"``,
-    ``"argus dataset.canonical.image_size=[32,32]"``), or None (= :data:`DEFAULT_PREPROCESS`).
+    ``spec``: a node (``{"_target_": ..., ...}``), or a preset ``"<name> [hydra overrides ...]"``
+    (:func:`policies.presets.compose_preset`, e.g. ``"argus"``, ``"none"``, ``"argus dataset.canonical.image_size=[32,32]"``),
+    or None (= :data:`~policies.presets.DEFAULT_PRESET`).
     """
     if isinstance(spec, Mapping):
         if "_target_" not in spec:
             raise ValueError(f"policy.preprocess must be a Hydra node with _target_ (or a preset name such as 'argus'); "
                              f"got keys {sorted(spec)}")
         return dict(spec)
-    if spec is not None and not (isinstance(spec, str) and spec.split()):
-        raise ValueError(f"policy.preprocess must be a Hydra node (dict), a preset name (e.g. 'argus') or None; got {spec!r}")
-    words = (spec or DEFAULT_PREPROCESS).split()
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from omegaconf import OmegaConf
-
-    from policies.cache import config_dir
-
-    if GlobalHydra.instance().is_initialized():
-        raise ValueError(f"policy.preprocess={spec!r} names a preset, which cannot be composed inside a running Hydra app; "
-                         "pass the composed node (OmegaConf.to_container(cfg.preprocess, resolve=True))")
-    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        cfg = compose("train", overrides=["dataset=bench", f"preprocess={words[0]}", *words[1:]])
-    return OmegaConf.to_container(cfg.preprocess, resolve=True)  # type: ignore[return-value]
+    return compose_preset(spec)
 
 
 def build_preprocess(node: Mapping[str, Any]) -> nn.Module:
     """``hydra.utils.instantiate`` of a preprocessing node, checked to give a :class:`~policies.preprocess.Preprocess`."""
-    from hydra.utils import instantiate
-
-    from policies.preprocess import Preprocess
-
     pre = instantiate(dict(node))
     if not isinstance(pre, Preprocess):
         raise ValueError(f"policy.preprocess must build a policies.preprocess.Preprocess; got {type(pre).__name__}")
@@ -112,19 +105,15 @@ class ArgusPolicyConfig(PreTrainedConfig):
         return None
 
     def get_optimizer_preset(self):
-        """AdamW with ``configs/train.yaml``'s ``optim`` (what train.py uses)."""
-        from lerobot.optim.optimizers import AdamWConfig
-
-        o = _train_yaml().optim
-        return AdamWConfig(lr=float(o.lr), betas=tuple(float(b) for b in o.betas), eps=float(o.eps),
-                           weight_decay=float(o.weight_decay), grad_clip_norm=float(o.grad_clip_norm or 0.0))
+        """AdamW as train.py optimises (:data:`OPTIM_PRESET`)."""
+        o = OPTIM_PRESET
+        return AdamWConfig(lr=o["lr"], betas=o["betas"], eps=o["eps"], weight_decay=o["weight_decay"],
+                           grad_clip_norm=o["grad_clip_norm"])
 
     def get_scheduler_preset(self):
         """diffusers' schedule named in ``configs/train.yaml`` (cosine with warmup)."""
-        from lerobot.optim.schedulers import DiffuserSchedulerConfig
-
-        o = _train_yaml().optim
-        return DiffuserSchedulerConfig(name=str(o.scheduler), num_warmup_steps=int(o.warmup_steps))
+        o = OPTIM_PRESET
+        return DiffuserSchedulerConfig(name=o["scheduler"], num_warmup_steps=o["warmup_steps"])
 
     def validate_features(self) -> None:
         """ValueError unless ``input_features`` has the state and ``output_features`` the action."""
@@ -164,15 +153,6 @@ class ArgusPolicyConfig(PreTrainedConfig):
         return hydra_node(cls)
 
 
-@functools.lru_cache(maxsize=1)
-def _train_yaml():
-    """``configs/train.yaml`` as written (read once: the optimizer and scheduler presets both take from it)."""
-    from omegaconf import OmegaConf
-
-    from policies.cache import config_dir
-
-    return OmegaConf.load(config_dir() / "train.yaml")
-
 
 def _plain(v: Any) -> Any:
     return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
@@ -180,7 +160,7 @@ def _plain(v: Any) -> Any:
 
 def hydra_node(config_cls: type) -> dict[str, Any]:
     """``{_target_, _convert_: all, <field>: <default>}`` over a head config's own dataclass fields (the Hydra node
-    :mod:`policies.hydra_schemas` stores)."""
+    :mod:`runner.schemas` stores)."""
     node: dict[str, Any] = {"_target_": f"{config_cls.__module__.rsplit('.', 1)[0]}.{config_cls.__name__}", "_convert_": "all"}
     for f in dataclasses.fields(config_cls):
         if f.name in _LEROBOT_FIELDS or f.name in _RUNTIME_FIELDS:
@@ -201,7 +181,7 @@ class ArgusPolicyMixin:
                ) -> tuple[nn.Module, int, int, tuple[int, int]]:
         """The preprocessing and dims of a head.
 
-        With explicit dims (``train.py``'s :func:`~policies.factory.make_policy`), they are written into the
+        With explicit dims (``train.py``'s :func:`~runner.build.make_policy`), they are written into the
         config's features; without (``Head(config)``, ``from_pretrained``, ``lerobot-train``), they are read
         from them. A missing ``preprocess`` module is built from ``config.preprocess`` (which then holds the node).
         ``depth(preprocess)``: whether the head reads ``observation.depth.<cam>`` (default: the preprocessing's
@@ -226,16 +206,12 @@ class ArgusPolicyMixin:
     def _lerobot_stats(config: Any, dataset_stats: Mapping[str, Mapping[str, Any]] | None,
                        dataset_meta: Any | None) -> dict[str, dict[str, Any]] | None:
         """Min / max stats from ``lerobot-train``'s ``dataset_stats`` (relative actions: recomputed from the
-        dataset ``dataset_meta`` describes, as :func:`~policies.factory.compute_stats` does for train.py)."""
+        dataset ``dataset_meta`` describes, as :func:`~policies.stats.compute_stats` does for train.py)."""
         if dataset_stats is None:
             return None
         if getattr(config, "action_mode", "absolute") == "relative":
             if dataset_meta is None:
                 raise ValueError("policy.action_mode=relative needs the dataset (dataset_meta) to compute relative action stats")
-            from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-            from policies.factory import compute_stats
-
             return compute_stats(LeRobotDataset(dataset_meta.repo_id, root=dataset_meta.root), config)
         return {k: {s: dataset_stats[k][s] for s in ("min", "max")} for k in (STATE, ACTION)}
 
@@ -246,10 +222,6 @@ class ArgusPolicyMixin:
     def _save_pretrained(self, save_directory: Path, state_dict: Mapping[str, Tensor] | None = None) -> None:
         """``config.json`` + ``model.safetensors`` (``state_dict`` or this module's), without the frozen,
         rebuildable reconstruction (as train.py's checkpoints)."""
-        from huggingface_hub import save_torch_state_dict
-
-        from policies.checkpoint import policy_state_dict
-
         self.config._save_pretrained(Path(save_directory))
         sd = policy_state_dict(self, state_dict)  # type: ignore[arg-type]
         sd = {k: v.detach().cpu().contiguous() for k, v in sd.items()}
@@ -259,10 +231,6 @@ class ArgusPolicyMixin:
     @classmethod
     def _load_as_safetensor(cls, model: Any, model_file: str, map_location: str, strict: bool) -> Any:
         """Weights from ``model_file``; ValueError when they do not fit (only the frozen reconstruction may be absent)."""
-        from safetensors.torch import load_file
-
-        from policies.checkpoint import load_weights
-
         load_weights(model, load_file(model_file, device="cpu"), model_file)
         return model
 
@@ -273,8 +241,6 @@ def with_policy_defaults(signature: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(signature)
     node = out.get("policy")
     if isinstance(node, Mapping) and isinstance(node.get("_target_"), str):
-        from hydra.utils import get_class
-
         try:
             defaults = hydra_node(get_class(node["_target_"]))
         except Exception:  # noqa: BLE001 - an unknown target compares as it is

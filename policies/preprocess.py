@@ -30,7 +30,7 @@ from policies.common import gather_views
 
 PRECOMPUTED_VIEWS = "observation.images.argus_precomputed"
 """Batch key of canonical views ``[B, T, C, h, w]`` rendered once per frame before training: the layer
-is frozen, so a frame's view is a pure function of the frame (policies.data.precompute_views)."""
+is frozen, so a frame's view is a pure function of the frame (runner.frames.precompute_views)."""
 
 __all__ = ["PRECOMPUTED_VIEWS", "Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaDepthPreprocess"]
 
@@ -242,7 +242,7 @@ class ArgusPreprocess(Preprocess):
             return align_to_world(rec, T_world_cam, L.align_mode, L.conf_percentile, L.conf_threshold, L.workspace)
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
-        if PRECOMPUTED_VIEWS in batch:  # training on views rendered once (policies.data.precompute_views)
+        if PRECOMPUTED_VIEWS in batch:  # training on views rendered once (runner.frames.precompute_views)
             return {"views": batch[PRECOMPUTED_VIEWS][:, :, None]}
         out, B, T = self.run_layer(batch)
         x = out.image if out.features is None else torch.cat([out.image, out.features], dim=1)

@@ -43,7 +43,7 @@ def measure(work: Path) -> dict:
     for row in ROWS:
         run = work / row
         _run([sys.executable, "train.py", "experiment=cpu", f"row={row}", f"dataset={g}", "dataset.task=pick_place",
-              "dataset.regime=fixed", f"dataset.root={data}", "dataset.generate.episodes=4", "dataset.generate.image_size=32",
+              "dataset.regime=fixed", f"dataset.root={data}", "dataset.generate.episodes=4", "dataset.generate.image_size=32", *(["dataset.generate_missing=true"] if g == "tabletop" else []),
               "dataset.canonical.image_size=[40,40]", f"steps={STEPS}", "batch_size=16", "optim.warmup_steps=5", "save_freq=20",
               "keep_freq=0", "log_freq=1", "progress=false", "seed=0", f"hydra.run.dir={run}"])
         losses = [json.loads(line)["loss"] for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]

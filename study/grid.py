@@ -14,10 +14,10 @@ dp_argus_features, dp_argus_learned_camera, dp_argus_vggt, dp_argus_vggt_calib, 
 e.g. ``cpu_dda``; on Meta-World ``<experiment>_metaworld``, e.g. ``cpu_metaworld``) in
 ``<runs_dir>/[metaworld/]<task>/<regime>/<method>/seed<S>``; after its last step the run evaluates itself
 (``final_eval``: the training cameras and the five regions x 10 layouts, the reported seeds) and writes
-``<results_dir>/[metaworld/]<task>/<regime>/<method>/seed<S>.json`` (:func:`policies.evaluation.cell_path`),
+``<results_dir>/[metaworld/]<task>/<regime>/<method>/seed<S>.json`` (:func:`runner.closed_loop.cell_path`),
 the file the tables are made from; commit it.
 
-- ``benchmark=metaworld``: the Meta-World grid (tasks default to :data:`argus_bench.STUDY_TASKS` ``["metaworld"]``,
+- ``benchmark=metaworld``: the Meta-World grid (tasks default to :data:`study.paths.STUDY_TASKS` ``["metaworld"]``,
   the five tasks of the study); every task runs the one recipe, ``experiment=cpu`` -> ``cpu_metaworld``.
 
 - A cell whose results file exists is skipped; a killed cell resumes exactly from its last
@@ -30,7 +30,7 @@ the file the tables are made from; commit it.
 - ``demos=25,50,100``: the same cells on datasets of N demonstrations (generated once each), filed
   under ``<task>/<regime>-<N>demos/``; the report plots success vs demonstrations.
 - The DP rows of the grid as one Hydra multirun (no skipping): ``python train.py -m experiment=cpu
-  row=dp_none,dp_argus,dp_kyc_absolute_ray_scaled,dp_vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.publish=true``.
+  row=dp_none,dp_argus,dp_kyc_absolute_ray_scaled,dp_vista_depth dataset.regime=fixed,diverse seed=0,1,2 final_eval.results_file=results/${dataset.task}/${dataset.regime}/${method}/seed${seed}.json``.
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from argus.cli import HELP, parse_kv, run, to_bool, to_int, to_list
-from argus_bench import BENCHMARK_TASKS, STUDY_TASKS, benchmark_of
-from policies.evaluation import benchmark_dir, cell_path
-from study.paths import config_dir, eval_script, train_script
+from argus_bench import BENCHMARK_TASKS, benchmark_of
+from runner.datasets import ensure_dataset
+from study.paths import STUDY_TASKS, benchmark_dir, cell_path, config_dir, eval_script, train_script
 from study.rows import StudyRow, default_methods, rows
 
 log = logging.getLogger("argus.study")
@@ -95,7 +95,7 @@ class StudyCell:
         """A demonstration-count cell's dataset: the experiment's own root with ``_<N>demos`` appended."""
         if self.demos is None:
             return []
-        return [f"dataset.generate.episodes={self.demos}",
+        return [f"dataset.generate.episodes={self.demos}", "dataset.generate_missing=true",
                 f"dataset.root={experiment_dataset_root(self.experiment(experiment), self.task, self.regime)}_{self.demos}demos"]
 
     def command(self, experiment: str, runs_dir: str | Path, results_dir: str | Path, extra: Sequence[str] = ()) -> list[str]:
@@ -146,8 +146,6 @@ def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequenc
     """Generate each (task, regime) dataset of the grid that does not exist yet (as train.py would)."""
     from hydra import compose, initialize_config_dir
 
-    from policies.build import open_dataset_meta
-
     seen, composed = set(), set()
     for c in cells:
         key = (c.experiment(experiment), c.task, c.regime, c.demos)  # the rows of one (task, regime) share it (no row sets dataset.*)
@@ -162,7 +160,7 @@ def prepare_datasets(cells: Sequence[StudyCell], experiment: str, extra: Sequenc
         if str(cfg.dataset.root) in seen:  # recipes may share a dataset (cpu and cpu_dda do)
             continue
         seen.add(str(cfg.dataset.root))
-        open_dataset_meta(cfg.dataset)
+        ensure_dataset(cfg.dataset)
 
 
 def run_study(cells: Sequence[StudyCell], experiment: str = "cpu", runs_dir: str | Path = "outputs/study",

@@ -43,8 +43,8 @@ def _frames_dataset(policy: nn.Module, root: str | Path):
     logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)  # torchcodec probe noise
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from policies.data import InMemoryFrames
-    from policies.factory import delta_timestamps
+    from runner.frames import InMemoryFrames
+    from policies.features import delta_timestamps
 
     root = Path(root)
     if not (root / "meta" / "info.json").is_file():
@@ -60,7 +60,7 @@ def _frames_dataset(policy: nn.Module, root: str | Path):
 def offline_error(policy: nn.Module, root: str | Path, frames: int = 256, batch_size: int = 64,
                   seed: int = 0, starts: bool = False) -> dict[str, Any]:
     """Predicted vs expert action chunks on ``frames`` frames of the dataset at ``root`` (see the module doc)."""
-    from policies.factory import batch_to_device
+    from policies.features import batch_to_device
 
     if frames < 1:
         raise ValueError(f"frames must be >= 1; got {frames}")
@@ -123,7 +123,7 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict[str, Any]) -> None:
         from argus_bench.evaluate import portable_path
-        from policies.evaluation import load_policy, override_sampler
+        from runner.closed_loop import load_policy, override_sampler
 
         policy, ckpt = load_policy(a["checkpoint"], a["device"], a["use_ema"])
         sampler = override_sampler(policy, a["sampler"], a["inference_steps"], a["checkpoint"])

@@ -1,35 +1,25 @@
-"""Where the study finds the checkout it runs from: resolved here once, used by every module of :mod:`study`.
+"""Where the study finds things: the checkout it runs from, its tasks, and where a cell's results file lives.
 
 The study is not installed; it runs from a checkout and reads that checkout's ``configs/`` (Hydra, the study
-rows), ``train.py`` / ``eval.py`` (launched per cell) and ``checkpoints/`` (the committed benchmark VGGT).
-``$ARGUS_REPO`` points it at another checkout. Result and output paths given on the command line stay
-relative to the working directory, as for every tool of the project.
+rows), ``train.py`` / ``eval.py`` (launched per cell) and ``checkpoints/`` (the committed benchmark VGGT). The
+checkout is the one holding :func:`policies.presets.config_dir` (``$ARGUS_CONFIG_DIR`` points it at another: the
+project's one environment variable for it). Result and output paths given on the command line stay relative to the
+working directory, as for every tool of the project.
 """
 
 from __future__ import annotations
 
-import functools
-import os
 from pathlib import Path
 
-__all__ = ["ENV", "checkpoints_dir", "config_dir", "eval_script", "repo_root", "train_script"]
+from argus_bench import benchmark_of
+from policies.presets import config_dir
 
-ENV = "ARGUS_REPO"
+__all__ = ["STUDY_TASKS", "benchmark_dir", "cell_path", "checkpoints_dir", "config_dir", "eval_script", "repo_root", "train_script"]
 
 
-@functools.lru_cache(maxsize=None)
 def repo_root() -> Path:
-    """The repository checkout: ``$ARGUS_REPO``, else the one holding this ``study/`` package."""
-    env = os.environ.get(ENV)
-    root = Path(env).expanduser().resolve() if env else Path(__file__).resolve().parent.parent
-    if not (root / "configs" / "train.yaml").is_file():
-        raise ValueError(f"{ENV} must name a checkout of the repository (with configs/train.yaml); got {str(root)!r}")
-    return root
-
-
-def config_dir() -> Path:
-    """``<repo>/configs``: the Hydra configs train.py composes (and the study rows, ``configs/row/``)."""
-    return repo_root() / "configs"
+    """The repository checkout: the folder holding :func:`config_dir`."""
+    return config_dir().parent
 
 
 def train_script() -> Path:
@@ -43,3 +33,28 @@ def eval_script() -> Path:
 def checkpoints_dir() -> Path:
     """``<repo>/checkpoints``: committed model weights (``vggt_bench``)."""
     return repo_root() / "checkpoints"
+
+STUDY_TASKS: dict[str, tuple[str, ...]] = {
+    "tabletop": ("pick_place",),
+    "metaworld": ("pick-place-v3", "peg-insert-side-v3", "shelf-place-v3", "pick-place-wall-v3", "push-v3"),
+}
+"""The viewpoint study's tasks per benchmark: what ``python -m study run benchmark=<b>`` trains unless told
+``tasks=``, and the rows of the benchmark's figures."""
+
+
+def benchmark_dir(task: str) -> Path:
+    """The study's folder of ``task``'s benchmark: ``.`` for the tabletop (the first benchmark, at the top of
+    ``results/`` and ``outputs/study/``), ``metaworld`` for Meta-World's tasks (ValueError for an unknown task)."""
+    bench = benchmark_of(str(task))
+    return Path(".") if bench == "tabletop" else Path(bench)
+
+
+def cell_path(results_dir: str | Path, task: str, regime: str, method: str, seed: int) -> Path:
+    """Where the study keeps one cell's evaluation: ``<results_dir>/[<benchmark>/]<task>/<regime>/<method>/seed<S>.json``
+    (:func:`benchmark_dir`: ``results/pick_place/...``, ``results/metaworld/pick-place-v3/...``)."""
+    for name, v in (("task", task), ("regime", regime), ("method", method)):
+        if not v or "/" in str(v) or str(v).startswith("."):
+            raise ValueError(f"{name} must be a plain name (no '/'); got {v!r}")
+    if int(seed) < 0:
+        raise ValueError(f"seed must be >= 0; got {seed}")
+    return Path(results_dir) / benchmark_dir(task) / str(task) / str(regime) / str(method) / f"seed{int(seed)}.json"

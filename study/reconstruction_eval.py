@@ -181,7 +181,7 @@ def _layer(overrides: list[str]):
     from hydra.utils import instantiate
 
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        cfg = compose("train", overrides=["dataset=bench", "preprocess=argus", "output_dir=/tmp", *overrides])
+        cfg = compose("train", overrides=["dataset=tabletop", "preprocess=argus", "output_dir=/tmp", *overrides])
     return instantiate(cfg.preprocess)
 
 
@@ -304,7 +304,7 @@ def parse_args(argv: Sequence[str]) -> dict[str, Any]:
         raise ValueError(f"align must be a comma-separated list of {', '.join(modes)}; got {a['align']!r}")
     if not (Path(a["weights"]) / "model.safetensors").is_file():
         raise ValueError(f"weights must be a directory written by python -m training.vggt.train "
-                         f"(config.json + model.safetensors); got {a['weights']!r} (make vggt-bench trains one)")
+                         f"(config.json + model.safetensors); got {a['weights']!r} (make vggt-tabletop trains one)")
     return out
 
 

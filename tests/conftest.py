@@ -26,7 +26,7 @@ def one_thread():
 def synthetic_data_dir(tmp_path_factory) -> Path:
     """A data dir holding ``synthetic_fixed`` (6 episodes x 20 frames, 32x32, cam0/cam1, depth and
     calibration; the layout of ``configs/dataset/synthetic.yaml``) and ``nocalib`` (no camera.* features)."""
-    from policies.synthetic import make_synthetic_dataset
+    from argus_bench.raycast import make_synthetic_dataset
 
     root = tmp_path_factory.mktemp("argus_data")
     make_synthetic_dataset(root / "synthetic_fixed", episodes=6, steps=20, image_size=(32, 32), seed=0,
@@ -42,7 +42,7 @@ def compose_train(overrides: list[str]):
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
-    import policies.hydra_schemas  # noqa: F401 - registers the policy config schemas configs/policy/*.yaml build on
+    import runner.schemas  # noqa: F401 - registers the policy config schemas configs/policy/*.yaml build on
 
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
         cfg = compose("train", overrides=overrides, return_hydra_config=True)

@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _tool(name: str) -> ModuleType:
-    """A tool's module: ``pkg.mod`` imported, or ``benchmarks/<script>.py`` loaded from its file."""
+    """A tool's module: ``pkg.mod`` imported, or ``perf/<script>.py`` loaded from its file."""
     if name.endswith(".py"):
         spec = importlib.util.spec_from_file_location(f"_bench_{Path(name).stem}", REPO / name)
         mod = importlib.util.module_from_spec(spec)
@@ -33,15 +33,15 @@ BAD = {  # tool -> arguments it must refuse (no '=', an unknown key, a bad value
     "argus.demo": [["--out", "x"], ["outdir=x"], ["device=gpu"]],
     "argus.calibration": [["inspect", "root=x"], ["check", "root"], ["check", "root=a", "out=b", "frames=two"]],
     "argus_bench.generate": [["episodes"], ["tasks=stack"], ["episodes=ten"], ["benchmark=metaworld", "task=x"]],
-    "policies.synthetic": [["root"], ["root=x", "sizes=3"], ["root=x", "episodes=0"], ["episodes=2"]],
-    "policies.cache": [["shard=x"], ["merge=maybe"], ["nonsense=1"], ["foo"], ["shard=3", "num_shards=2"]],
-    "benchmarks/render.py": [["--repeat", "3"], ["repeats=3"], ["repeat=0"], ["device=tpu"]],
-    "benchmarks/eval.py": [["--envs", "2"], ["env=2"], ["steps=many"]],
-    "benchmarks/sim.py": [["--write"], ["writes=true"], ["write=perhaps"]],
-    "benchmarks/train.py": [["--steps", "3"], ["stepz=3"], ["steps=x"], ["warmup=30"]],
-    "benchmarks/vggt.py": [["--compile"], ["view=3"], ["compile=maybe"], ["config=/nonexistent.json"]],
-    "benchmarks/canonical.py": [["size"], ["sizes=3"], ["canonical=wide"]],
-    "benchmarks/region_warp.py": [["region"], ["regions=a"], ["region=z"], ["pairs=1.5"]],
+    "argus_bench.raycast": [["root"], ["root=x", "sizes=3"], ["root=x", "episodes=0"], ["episodes=2"]],
+    "runner.view_cache": [["shard=x"], ["merge=maybe"], ["nonsense=1"], ["foo"], ["shard=3", "num_shards=2"]],
+    "perf/render.py": [["--repeat", "3"], ["repeats=3"], ["repeat=0"], ["device=tpu"]],
+    "perf/eval.py": [["--envs", "2"], ["env=2"], ["steps=many"]],
+    "perf/sim.py": [["--write"], ["writes=true"], ["write=perhaps"]],
+    "perf/train.py": [["--steps", "3"], ["stepz=3"], ["steps=x"], ["warmup=30"]],
+    "perf/vggt.py": [["--compile"], ["view=3"], ["compile=maybe"], ["config=/nonexistent.json"]],
+    "perf/canonical.py": [["size"], ["sizes=3"], ["canonical=wide"]],
+    "perf/region_warp.py": [["region"], ["regions=a"], ["region=z"], ["pairs=1.5"]],
 }
 
 
@@ -68,30 +68,30 @@ def test_good_arguments_parse_to_typed_values(tmp_path):
     gen = _tool("argus_bench.generate").parse_args(["benchmark=tabletop", "task=stack", "episodes=3", f"root={tmp_path}",
                                                     "--video=true", "+seed=4"])
     assert (gen.task, gen.episodes, gen.root, gen.video, gen.seed) == ("stack", 3, str(tmp_path), True, 4)
-    syn = _tool("policies.synthetic").parse_args([f"root={tmp_path}", "episodes=2", "regime=diverse"])
+    syn = _tool("argus_bench.raycast").parse_args([f"root={tmp_path}", "episodes=2", "regime=diverse"])
     assert (syn["root"], syn["episodes"], syn["steps"], syn["regime"]) == (str(tmp_path), 2, 24, "diverse")
-    own, cfg = _tool("policies.cache").parse_args(["preprocess=none", "shard=1", "num_shards=3", "merge=true",
+    own, cfg = _tool("runner.view_cache").parse_args(["preprocess=none", "shard=1", "num_shards=3", "merge=true",
                                                    "batch_size=4"])
     assert own == {"shard": 1, "num_shards": 3, "merge": True, "batch_size": 4, "device": "auto"}
     assert cfg.preprocess._target_ == "policies.preprocess.NonePreprocess"
-    assert _tool("benchmarks/render.py").parse_args(["repeat=3", "device=cpu"]) == {"repeat": 3, "devices": [torch.device("cpu")]}
-    ev = _tool("benchmarks/eval.py").parse_args(["envs=4", "threads=1"])
+    assert _tool("perf/render.py").parse_args(["repeat=3", "device=cpu"]) == {"repeat": 3, "devices": [torch.device("cpu")]}
+    ev = _tool("perf/eval.py").parse_args(["envs=4", "threads=1"])
     assert (ev["envs"], ev["steps"], ev["threads"]) == (4, 40, 1)
-    sim = _tool("benchmarks/sim.py").parse_args(["write=true", "episodes=3", "json=x.json"])
+    sim = _tool("perf/sim.py").parse_args(["write=true", "episodes=3", "json=x.json"])
     assert (sim.write, sim.episodes, sim.workers, sim.json) == (True, 3, -1, "x.json")
-    tr = _tool("benchmarks/train.py").parse_args(["steps=8", "warmup=2", "batch_size=4", "policy.down_dims=[16,32]"])
+    tr = _tool("perf/train.py").parse_args(["steps=8", "warmup=2", "batch_size=4", "policy.down_dims=[16,32]"])
     assert (tr.steps, tr.warmup, tr.batch_size, tr.root, tr.overrides) == (8, 2, 4, None, ["policy.down_dims=[16,32]"])
-    vg = _tool("benchmarks/vggt.py").parse_args(["device=cpu", "views=3", "compile=true",
+    vg = _tool("perf/vggt.py").parse_args(["device=cpu", "views=3", "compile=true",
                                                  f"config={REPO / 'tests/data/vggt/tiny/config.json'}"])
     assert (vg.device, vg.views, vg.compile, vg.repeats, vg.weights) == (torch.device("cpu"), 3, True, None, None)
-    assert _tool("benchmarks/canonical.py").parse_args(["canonical=perspective", "layouts=2"]) == \
+    assert _tool("perf/canonical.py").parse_args(["canonical=perspective", "layouts=2"]) == \
         {"canonical": "perspective", "size": 64, "layouts": 2}
-    assert _tool("benchmarks/region_warp.py").parse_args(["region=b", "pairs=10"]) == \
+    assert _tool("perf/region_warp.py").parse_args(["region=b", "pairs=10"]) == \
         {"region": "b", "pairs": 10, "size": 64, "seed": 0}
 
 
 def test_a_benchmark_script_from_the_shell():
-    r = subprocess.run([sys.executable, "benchmarks/region_warp.py", "pairs=ten"], cwd=REPO, capture_output=True,
+    r = subprocess.run([sys.executable, "perf/region_warp.py", "pairs=ten"], cwd=REPO, capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 2 and r.stderr.strip() == "error: pairs must be an integer; got 'ten'", r.stderr[-2000:]
 
@@ -120,9 +120,9 @@ def test_typed_values():
         parse_typed(["a=0"], {"a": 1}, minimum={"a": 1})
     with pytest.raises(ValueError, match="minimum names 'z'"):
         parse_typed([], {"a": 1}, minimum={"z": 1})
-    for script, bad in (("benchmarks/eval.py", "envs=0"), ("benchmarks/sim.py", "frames=0"), ("benchmarks/train.py", "rounds=0"),
-                        ("benchmarks/vggt.py", "warmup=-1"), ("benchmarks/canonical.py", "layouts=0"),
-                        ("benchmarks/region_warp.py", "size=0")):
+    for script, bad in (("perf/eval.py", "envs=0"), ("perf/sim.py", "frames=0"), ("perf/train.py", "rounds=0"),
+                        ("perf/vggt.py", "warmup=-1"), ("perf/canonical.py", "layouts=0"),
+                        ("perf/region_warp.py", "size=0")):
         with pytest.raises(ValueError, match=f"{bad.split('=')[0]} must be >="):
             _tool(script).parse_args([bad])
 

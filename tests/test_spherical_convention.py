@@ -4,7 +4,7 @@
 elevation up from the xy-plane. Every place that turns (azimuth, elevation) into a camera goes
 through it: ``argus.synthetic.orbit_camera``, ``argus.camera`` (``CanonicalCamera.fit``'s
 ``direction``), ``argus_bench.tabletop.cameras.CameraPose.from_spherical`` and
-``policies.synthetic.synthetic_camera``.
+``argus_bench.raycast.synthetic_camera``.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def test_the_four_call_sites_agree(az, el):
     from argus.camera import CanonicalCamera, _view_direction
     from argus.synthetic import orbit_camera
     from argus_bench.tabletop.cameras import CameraPose
-    from policies.synthetic import synthetic_camera
+    from argus_bench.raycast import synthetic_camera
 
     want = spherical_direction(az, el)
     target = torch.tensor([0.1, -0.2, 0.05], dtype=torch.float64)

@@ -1,7 +1,7 @@
 """The torch-only machinery both trainers share: seeds and RNG state, an EMA of parameters, the LR
 schedule, exact-resume checkpoints and the ``metrics.jsonl`` log.
 
-``policies/training.py`` (the policy loop behind ``train.py``) and :mod:`training.vggt.train` (the VGGT
+``runner/train_loop.py`` (the policy loop behind ``train.py``) and :mod:`training.vggt.train` (the VGGT
 trainer) each keep their own loop (their data, losses, clipping and distribution differ); what they
 share is here, so an exact resume means the same thing in both:
 

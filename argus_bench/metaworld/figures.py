@@ -21,7 +21,6 @@ import torch
 from PIL import Image, ImageDraw
 
 from argus.cli import parse_kv, run_tool, to_int
-from argus_bench import STUDY_TASKS
 from argus_bench.metaworld.cameras import BAND, FIXED_SPHERICAL, REGIONS, CameraPose, pose_at, sample_pair
 from argus_bench.metaworld.env import MetaWorldEnv
 from argus_bench.metaworld.tasks import TASKS, WORKING_BOXES, workspace_box
@@ -140,6 +139,10 @@ def canonical_views(tasks: Sequence[str], size: int = 128, seed: int = 0, layout
     return grid
 
 
+FIGURE_TASKS = ("pick-place-v3", "peg-insert-side-v3", "shelf-place-v3", "pick-place-wall-v3", "push-v3")
+"""The rows of ``metaworld_canonical.png``: the tasks with a study row (``study.paths.STUDY_TASKS``, tested equal)."""
+
+
 def make_figures(out: str | Path = "docs", task: str = "pick-place-v3", size: int = 128, seed: int = 0) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +156,7 @@ def make_figures(out: str | Path = "docs", task: str = "pick-place-v3", size: in
     fig.paste(views, ((w - views.width) // 2, top.height + 8))
     paths = [out / "metaworld_regions.png", out / "metaworld_canonical.png"]
     fig.quantize(256, method=Image.Quantize.FASTOCTREE).save(paths[0], optimize=True)  # a palette keeps each PNG under 200 KB
-    canonical_views(STUDY_TASKS["metaworld"], size=size, seed=seed).quantize(256, method=Image.Quantize.FASTOCTREE).save(
+    canonical_views(FIGURE_TASKS, size=size, seed=seed).quantize(256, method=Image.Quantize.FASTOCTREE).save(
         paths[1], optimize=True)
     return paths
 

@@ -7,11 +7,17 @@ defaults:
 task: pick-place-v3             # argus_bench.metaworld.tasks.TASKS
 regime: diverse                 # fixed | diverse
 repo_id: argus/metaworld_${dataset.task}_${dataset.regime}
-root: ${paths.data_dir}/metaworld_${dataset.task}_${dataset.regime}
+default_root: ${paths.data_dir}/metaworld_${dataset.task}_${dataset.regime}_cpu64
+root: ${dataset.default_root}
+generate_missing: auto          # auto: generate default_root when missing | true: also a root you name | false: never
 cameras: [cam0, cam1]
 in_memory: auto
-hint: python -m argus_bench.generate benchmark=metaworld task=${dataset.task} regime=${dataset.regime} episodes=100 root=${dataset.root}
-generate: null
+hint: python -m argus_bench.generate benchmark=metaworld task=${dataset.task} regime=${dataset.regime} episodes=${oc.select:dataset.generate.episodes,100} root=${dataset.root}
+generate:
+  kind: metaworld
+  episodes: 400
+  image_size: 64
+  seed: 0
 # The working box of each task: the bounding box of its object, goal and hand-start positions over 32 seeded
 # layouts, + 4 cm (x, y, above), down to the table top (argus_bench.metaworld.tasks.working_box).
 boxes:

@@ -1,6 +1,8 @@
-# Tiny ray-cast table scene (policies/synthetic.py); generated on first use. For tests and CPU smoke runs.
+# Tiny ray-cast table scene (argus_bench/raycast.py); generated on first use. For tests and CPU smoke runs.
 repo_id: argus/synthetic_${dataset.regime}
-root: ${paths.data_dir}/synthetic_${dataset.regime}
+default_root: ${paths.data_dir}/synthetic_${dataset.regime}
+root: ${dataset.default_root}
+generate_missing: auto          # auto: generate default_root when missing | true: also a root you name | false: never
 regime: fixed                   # fixed | diverse (cameras jittered per episode)
 cameras: [cam0, cam1]
 in_memory: auto                 # auto | true | false: read parquet columns once into RAM

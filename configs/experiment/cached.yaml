@@ -1,9 +1,9 @@
 # @package _global_
-# DP on the precomputed canonical view (python -m policies.cache ...): as fast as plain DP.
+# DP on the precomputed canonical view (python -m runner.view_cache ...): as fast as plain DP.
 defaults:
-  - override /dataset: bench
+  - override /dataset: tabletop
   - override /preprocess: argus
-  - override /env: bench
+  - override /env: tabletop
 
 cache:
   enabled: true

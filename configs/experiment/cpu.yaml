@@ -7,15 +7,15 @@
 # several times faster than epsilon prediction at this budget; one observation step and 64 px halve and
 # quarter the encoder cost, which is nearly all of a step; the canonical view is rendered once per frame.
 defaults:
-  - override /dataset: bench
+  - override /dataset: tabletop
   - override /policy: dp
-  - override /env: bench
+  - override /env: tabletop
 
 dataset:
   regime: fixed
-  root: ${paths.data_dir}/bench_${dataset.task}_${dataset.regime}_cpu64
+  default_root: ${paths.data_dir}/tabletop_${dataset.task}_${dataset.regime}_cpu64
   generate:
-    kind: bench
+    kind: tabletop
     episodes: 400
     image_size: 64
     seed: 0

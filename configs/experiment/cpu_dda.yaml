@@ -4,15 +4,15 @@
 # preprocess=none lifts the scene from sensor depth (classical 3DDA); preprocess=argus takes ARGUS's aligned
 # cloud. Same data as experiment=cpu (400 demonstrations at 64 px, generated when dataset.root is missing).
 defaults:
-  - override /dataset: bench
+  - override /dataset: tabletop
   - override /policy: dda
-  - override /env: bench
+  - override /env: tabletop
 
 dataset:
   regime: diverse
-  root: ${paths.data_dir}/bench_${dataset.task}_${dataset.regime}_cpu64
+  default_root: ${paths.data_dir}/tabletop_${dataset.task}_${dataset.regime}_cpu64
   generate:
-    kind: bench
+    kind: tabletop
     episodes: 400
     image_size: 64
     seed: 0

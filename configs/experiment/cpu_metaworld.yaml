@@ -11,7 +11,7 @@ defaults:
   - override /env: metaworld
 
 dataset:
-  root: ${paths.data_dir}/metaworld_${dataset.task}_${dataset.regime}_cpu64
+  default_root: ${paths.data_dir}/metaworld_${dataset.task}_${dataset.regime}_cpu64
   generate:
     kind: metaworld
     episodes: 400

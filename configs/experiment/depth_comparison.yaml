@@ -3,9 +3,9 @@
 #   python train.py -m experiment=depth_comparison reconstruction=depth,vggt policy=dp,dda
 #   python train.py -m experiment=depth_comparison reconstruction.emulate_model_frame=true reconstruction.pose_noise_deg=0,1,2
 defaults:
-  - override /dataset: bench
+  - override /dataset: tabletop
   - override /preprocess: argus
-  - override /env: bench
+  - override /env: tabletop
 
 steps: 100000
 batch_size: 64

@@ -3,9 +3,9 @@
 #   python train.py -m experiment=diverse_vs_fixed dataset.regime=fixed,diverse preprocess=argus,none,kyc,vista_depth seed=0,1,2
 # (vista_depth is meant for the fixed regime: it synthesises the viewpoint diversity the diverse regime has.)
 defaults:
-  - override /dataset: bench
+  - override /dataset: tabletop
   - override /policy: dp
-  - override /env: bench
+  - override /env: tabletop
 
 steps: 100000
 batch_size: 64

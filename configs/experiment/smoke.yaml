@@ -3,6 +3,7 @@
 #   python train.py experiment=smoke preprocess=argus
 defaults:
   - override /dataset: synthetic
+  - override /env: none
 
 steps: 200
 batch_size: 16

@@ -1,1 +1,1 @@
-_target_: policies.loggers.NullLogger
+_target_: runner.loggers.NullLogger

@@ -1,4 +1,4 @@
-_target_: policies.loggers.WandbLogger
+_target_: runner.loggers.WandbLogger
 project: argus
 entity: null
 mode: online                    # online | offline | disabled

@@ -8,7 +8,7 @@ defaults:
   - override /reconstruction: vggt
 
 method: dp_argus_vggt
-reconstruction:                 # the benchmark's own VGGT (make vggt-bench), in training and evaluation
+reconstruction:                 # the benchmark's own VGGT (make vggt-tabletop), in training and evaluation
   weights: checkpoints/vggt_bench
   image_width: null
 row:                            # read by study/ (grid and tables), not by training

@@ -1,6 +1,6 @@
 # @package _global_
 # Study row dp_argus_vggt_calib: RGB only, with the robot's calibration: ARGUS's canonical view from the
-# calibration-conditioned benchmark VGGT (make vggt-bench; issue 24), which is given each view's K and the
+# calibration-conditioned benchmark VGGT (make vggt-tabletop; issue 24), which is given each view's K and the
 # known relative poses and predicts depth in the known baseline's units, so equation 1's scale is 1.
 #   python train.py experiment=cpu row=dp_argus_vggt_calib dataset.task=pick_place dataset.regime=fixed seed=0
 #   python -m study run methods=dp_argus_vggt_calib regimes=fixed

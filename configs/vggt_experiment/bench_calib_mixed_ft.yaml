@@ -3,7 +3,7 @@
 # bench_calib_mixed's data and losses, every weight initialised from checkpoints/vggt_bench (whose depth shape is
 # 0.054 AbsRel at each view's best scale, against 0.089 for bench_calib_mixed from scratch) and the zero-initialised
 # calibration adapter added, so it starts as that model and learns depth in the units of the known baseline.
-#   make vggt-bench-mixed-data && python -m training.vggt.train vggt_experiment=bench_calib_mixed_ft
+#   make vggt-tabletop-mixed-data && python -m training.vggt.train vggt_experiment=bench_calib_mixed_ft
 defaults:
   - /vggt_experiment/bench_calib_mixed
   - _self_

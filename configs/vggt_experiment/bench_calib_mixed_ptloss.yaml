@@ -6,7 +6,7 @@
 # predicts depth in them, but each sample's depth terms are divided by its target's mean point distance, so
 # region-sized pairs (depth about 4 baselines) no longer outweigh band pairs (about 1). bench_calib_mixed's depth
 # shape at each view's best scale is 0.089 against the points-normalised equation-1 model's 0.054.
-#   make vggt-bench-mixed-data && python -m training.vggt.train vggt_experiment=bench_calib_mixed_ptloss
+#   make vggt-tabletop-mixed-data && python -m training.vggt.train vggt_experiment=bench_calib_mixed_ptloss
 defaults:
   - /vggt_experiment/bench_calib_mixed
   - _self_

@@ -25,7 +25,7 @@ def json_probe_main(argv: Sequence[str] | None, parse: Callable[[list[str]], dic
 def load_head(checkpoint: str, task: str = "", use_ema: bool = True) -> tuple[Any, dict[str, Any], str, int]:
     """A probe's trained head: ``(policy, checkpoint dict, its training task, its camera image size)``; ``task``, when
     given, must be that training task (ValueError naming both)."""
-    from policies.evaluation import load_policy
+    from runner.closed_loop import load_policy
 
     policy, ckpt = load_policy(checkpoint, "cpu", use_ema)
     trained = str(ckpt["config"]["dataset"]["task"])

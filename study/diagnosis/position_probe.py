@@ -57,8 +57,8 @@ def _build(a: dict[str, Any]):
         return policy, task, size, {"policy": portable_path(a["checkpoint"]), "step": int(ckpt["step"]),
                                     "method": ckpt["config"].get("method")}
     from hydra import compose, initialize_config_dir
-    from policies.build import _instantiate
-    from policies.factory import make_policy
+    from runner.build import _instantiate
+    from runner.build import make_policy
     from study.paths import config_dir
 
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):

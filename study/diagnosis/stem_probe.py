@@ -102,7 +102,7 @@ def parse_args(argv: Sequence[str]) -> dict[str, str | int]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     def body(a: dict) -> None:
-        from policies.evaluation import load_policy
+        from runner.closed_loop import load_policy
 
         policy, _ = load_policy(a["checkpoint"])
         with torch.no_grad():  # one pass over the frames serves both probes

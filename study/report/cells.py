@@ -1,13 +1,13 @@
 """The study's result files and what the tables are made of.
 
-Layout (written by ``train.py final_eval`` / ``python -m study run``; :func:`policies.evaluation.cell_path`)::
+Layout (written by ``train.py final_eval`` / ``python -m study run``; :func:`runner.closed_loop.cell_path`)::
 
     <results_dir>/<task>/<regime>/<method>/seed<S>.json                 a cell: one trained head, evaluated
     <results_dir>/<task>/<regime>/<method>/curve/seed<S>_step<N>.json   a learning-curve point (kept checkpoint)
     <results_dir>/<task>/<regime>-<N>demos/<method>/seed<S>.json        a cell on a dataset of N demonstrations
     <results_dir>/metaworld/<task>/...                                  the same files for a Meta-World task
 
-(the tabletop's tasks at the top level, other benchmarks' under their name: :func:`policies.evaluation.benchmark_dir`).
+(the tabletop's tasks at the top level, other benchmarks' under their name: :func:`runner.closed_loop.benchmark_dir`).
 
 :func:`summarise` averages a method's cells over seeds (the rows of every table and chart); the curve and
 demonstration-count helpers turn the other two kinds of file into points.
@@ -28,7 +28,7 @@ import numpy as np
 from argus_bench import BENCHMARK_TASKS
 from argus_bench.evaluate import EvalResult
 from argus_bench.tabletop.cameras import REGIONS
-from policies.evaluation import cell_path
+from study.paths import cell_path
 from study.paths import config_dir
 from study.rows import order_key
 

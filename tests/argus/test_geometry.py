@@ -232,7 +232,7 @@ def test_benchmark_canonical_camera_frames_the_placement_area():
 
     from argus_bench.tabletop.tasks import OBJ_X, OBJ_Y
 
-    cfg = compose_train(["dataset=bench", "preprocess=argus", "output_dir=/tmp/unused"])
+    cfg = compose_train(["dataset=tabletop", "preprocess=argus", "output_dir=/tmp/unused"])
     cam = instantiate(cfg.canonical)
     uv = _corner_pixels(cam, [[OBJ_X[0], OBJ_Y[0], 0.0], [OBJ_X[1], OBJ_Y[1], 0.12]])
     lo, hi = uv.min(0).values, uv.max(0).values

@@ -512,7 +512,7 @@ COMMITTED_VGGT = sorted(p.name for p in (Path(__file__).resolve().parents[2] / "
 
 @pytest.mark.parametrize("name", COMMITTED_VGGT)
 def test_committed_benchmark_vggt_loads_and_reconstructs(name):
-    """Each committed benchmark VGGT (checkpoints/vggt_bench*, make vggt-bench*) loads strictly on a fresh clone, at
+    """Each committed benchmark VGGT (checkpoints/vggt_bench*, make vggt-tabletop*) loads strictly on a fresh clone, at
     its stored input width, and reconstructs (a calibration-conditioned one from the known cameras it is given)."""
     from argus.reconstruction import VGGTReconstruction
 

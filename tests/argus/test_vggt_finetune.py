@@ -182,7 +182,7 @@ def test_finetune_loss_falls_resumes_exactly_and_exports(synthetic_data_dir, tmp
 
 def test_finetune_bad_input(synthetic_data_dir, tmp_path):
     from training.vggt.train import finetune, freeze_modules, build_model
-    from policies.synthetic import make_synthetic_dataset
+    from argus_bench.raycast import make_synthetic_dataset
 
     root = synthetic_data_dir / "synthetic_fixed"
     nodepth = tmp_path / "nodepth"

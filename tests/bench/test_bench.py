@@ -587,7 +587,7 @@ def test_100_demos_under_3_minutes(tmp_path):
 
 def test_expert_through_the_batched_evaluation_loop(tmp_path):
     """eval.py expert=true: the scripted expert, 4 environments stepping together, succeeds everywhere."""
-    from policies.evaluation import evaluate_checkpoint
+    from runner.closed_loop import evaluate_checkpoint
 
     cfg = {"expert": True, "method": None, "progress": False, "out_dir": str(tmp_path),
            "env": {"task": "pick_place", "regions": ["a", "b", "c", "d", "e"], "episodes_per_region": 2, "seed": 3,

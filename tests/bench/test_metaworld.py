@@ -332,8 +332,8 @@ def test_cpu_metaworld_trains_and_its_checkpoint_evaluates_on_metaworld(tmp_path
     from conftest import compose_train
 
     from argus_bench.metaworld.dataset import GenerateConfig, generate
-    from policies.evaluation import evaluate_checkpoint
-    from policies.training import train
+    from runner.closed_loop import evaluate_checkpoint
+    from runner.train_loop import train
 
     root = tmp_path / "ds"  # what dataset.generate asks for, written in-process (train.py would spawn a worker)
     generate(GenerateConfig(task="pick-place-v3", regime="fixed", episodes=2, root=str(root), image_size=32,

@@ -16,7 +16,7 @@ import torch
 from conftest import REPO, compose_train
 
 from argus_bench.evaluate import evaluate_policy
-from policies.build import build
+from runner.build import build
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -47,7 +47,7 @@ class Recorder:
 
 @pytest.mark.parametrize(("experiment", "preprocess"), HEADS)
 def test_batched_and_one_at_a_time_actions_agree(bench_dataset_root, tmp_path, experiment, preprocess):
-    cfg = compose_train([f"experiment={experiment}", "dataset=bench", f"dataset.root={bench_dataset_root}",
+    cfg = compose_train([f"experiment={experiment}", "dataset=tabletop", f"dataset.root={bench_dataset_root}",
                          *[f"preprocess={preprocess.split()[0]}", *preprocess.split()[1:]], "dataset.canonical.image_size=[32,32]", "policy.n_action_steps=2",
                          "progress=false", f"output_dir={tmp_path}"])
     policy = build(cfg)["policy"].eval()
@@ -94,10 +94,10 @@ def test_final_evaluations_holding_one_lock_take_turns(tmp_path):
     import sys
     import time
 
-    from policies.evaluation import exclusive
+    from runner.closed_loop import exclusive
 
     lock, marks = tmp_path / "runs" / "final_eval.lock", tmp_path / "marks"
-    child = ("import sys, time\nfrom policies.evaluation import exclusive\n"
+    child = ("import sys, time\nfrom runner.closed_loop import exclusive\n"
              "with exclusive(sys.argv[1]):\n    open(sys.argv[2], 'a').write(f'{time.time()}\\n')\n")
     with exclusive(lock):
         assert lock.is_file()  # made, folder and all

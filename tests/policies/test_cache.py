@@ -9,9 +9,9 @@ import torch
 from conftest import compose_train
 
 from argus_bench.tabletop.dataset import load_dataset
-from policies.cache import CANONICAL, build_shard, cache_key, cache_paths, ensure_cache, merge_shards
-from policies.build import build
-from policies.training import train
+from runner.view_cache import CANONICAL, build_shard, cache_key, cache_paths, ensure_cache, merge_shards
+from runner.build import build
+from runner.train_loop import train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

@@ -8,8 +8,8 @@ import torch
 from conftest import compose_train
 
 from argus_bench.tabletop.dataset import load_dataset
-from policies.build import build
-from policies.data import InMemoryFrames, episode_bounds
+from runner.build import build
+from runner.frames import InMemoryFrames, episode_bounds
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -52,7 +52,7 @@ def test_video_datasets_read_like_image_datasets(bench_dataset_root, bench_video
     """The video twin of a dataset: the same frames after decoding (RGB within codec error, depth within
     the 12-bit log quantiser), in memory, in training with precomputed views, and in the cache."""
     from argus_bench.tabletop.dataset import load_dataset
-    from policies.cache import ensure_cache
+    from runner.view_cache import ensure_cache
 
     png, vid = load_dataset(bench_dataset_root), load_dataset(bench_video_root)
     assert set(vid.meta.video_keys) == {"observation.images.cam0", "observation.images.cam1",
@@ -66,9 +66,9 @@ def test_video_datasets_read_like_image_datasets(bench_dataset_root, bench_video
     assert float(rgb) < 8.0 and float(((d0 - d1).abs()[near] / d0[near]).max()) < 2e-3
     torch.testing.assert_close(a.data["observation.state"], b.data["observation.state"])
     for root in (bench_dataset_root, bench_video_root):
-        over = ["experiment=smoke", "dataset=bench", f"dataset.root={root}", "preprocess=argus", "dataset.canonical.image_size=[32,32]",
+        over = ["experiment=smoke", "dataset=tabletop", f"dataset.root={root}", "preprocess=argus", "dataset.canonical.image_size=[32,32]",
                 f"cache.root={tmp_path / 'cache'}", f"output_dir={tmp_path / root.parent.name}", "device=cpu", "progress=false"]
-        from policies.training import train
+        from runner.train_loop import train
 
         assert len(train(compose_train(over + ["steps=2", "precompute_views=true"]))["losses"]) == 2
         cached = load_dataset(ensure_cache(compose_train(over)).dataset.root)

@@ -13,7 +13,7 @@ import pytest
 import torch
 from conftest import compose_train
 
-from policies.cache import ensure_cache
+from runner.view_cache import ensure_cache
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 REPO = Path(__file__).resolve().parents[2]
@@ -35,11 +35,11 @@ def _batch(dataset, n: int = 3) -> dict:
 @pytest.fixture(scope="module")
 def bench_run(bench_dataset_root, tmp_path_factory):
     """train.py (DP + ARGUS, tiny) on the benchmark dataset: 2 steps, so checkpoints/last.pt and pretrained_model/."""
-    from policies.training import train
+    from runner.train_loop import train
 
     out = tmp_path_factory.mktemp("bench_run")
     torch.set_num_threads(1)
-    cfg = compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+    cfg = compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=argus",
                          "dataset.canonical.image_size=[32,32]", "steps=2", "save_freq=2", "batch_size=4",
                          f"output_dir={out}", "progress=false"])
     train(cfg)
@@ -48,11 +48,11 @@ def bench_run(bench_dataset_root, tmp_path_factory):
 
 @pytest.mark.parametrize("head", ["dp", "dda"])
 def test_train_py_writes_a_pretrained_model_that_acts_as_its_checkpoint(synthetic_data_dir, tmp_path, head):
-    from policies.build import build
+    from runner.build import build
     from policies.dda import DiffuserActorHead
     from policies.dp import DiffusionPolicyHead
-    from policies.evaluation import load_policy
-    from policies.training import train
+    from runner.closed_loop import load_policy
+    from runner.train_loop import train
 
     exp = {"dp": ["experiment=smoke", "preprocess=argus"], "dda": ["experiment=smoke_dda", "preprocess=none"]}[head]
     cfg = compose_train(exp + [f"paths.data_dir={synthetic_data_dir}", f"output_dir={tmp_path}", "progress=false",
@@ -90,7 +90,7 @@ def test_reloaded_pipeline_delivers_the_calibration(bench_run, bench_dataset_roo
     from lerobot.policies.factory import make_pre_post_processors
 
     from policies.dp import DiffusionPolicyHead
-    from policies.factory import delta_timestamps
+    from policies.features import delta_timestamps
 
     saved = bench_run / "pretrained_model"
     cfg = PreTrainedConfig.from_pretrained(saved)
@@ -129,7 +129,7 @@ def test_reloaded_pipeline_delivers_the_calibration(bench_run, bench_dataset_roo
 def test_eval_py_and_lerobot_eval_load_the_pretrained_model(bench_run, tmp_path):
     """eval.py policy_path= runs the benchmark loop with the native class, episode for episode as the checkpoint;
     lerobot-eval --policy.path= with --env.type=argus_bench runs it too."""
-    from policies.evaluation import evaluate_checkpoint
+    from runner.closed_loop import evaluate_checkpoint
 
     saved = bench_run / "pretrained_model"
     env = {"task": "pick_place", "regions": ["a", "c"], "episodes_per_region": 1, "seed": 0, "image_size": None,
@@ -217,7 +217,7 @@ def test_argus_processor_step_renders_what_the_policy_renders(bench_dataset_root
     from lerobot.processor.converters import transition_to_batch
 
     from policies.base import build_preprocess, preprocess_node
-    from policies.processor import (ArgusCanonicalViewStep, CalibrationStep, DepthToMetresStep,
+    from policies.lerobot_pipeline import (ArgusCanonicalViewStep, CalibrationStep, DepthToMetresStep,
                                     batch_to_transition_with_calibration)
 
     item = LeRobotDataset("argus/bench", root=bench_dataset_root)[3]  # depth in mm
@@ -238,7 +238,7 @@ def test_argus_processor_step_renders_what_the_policy_renders(bench_dataset_root
 
 
 def test_stock_lerobot_train_on_the_canonical_view_cache(bench_dataset_root, tmp_path):
-    cfg = compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+    cfg = compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=argus",
                          "dataset.canonical.image_size=[64,64]", f"cache.root={tmp_path / 'cache'}", "cache.raw=false",
                          f"output_dir={tmp_path / 'run'}", "device=cpu"])
     root = ensure_cache(cfg).dataset.root
@@ -262,14 +262,14 @@ def test_pretrained_model_leaves_out_the_frozen_reconstruction(bench_dataset_roo
 
     from safetensors.torch import load_file
 
-    from policies.build import build
+    from runner.build import build
     from policies.dp import DiffusionPolicyHead
-    from policies.export import export_pretrained
+    from runner.export import export_pretrained
 
     tiny = REPO / "tests" / "data" / "vggt" / "tiny"
     weights = tmp_path / "vggt.safetensors"
     shutil.copy(tiny / "weights.safetensors", weights)
-    cfg = compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+    cfg = compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=argus",
                          "dataset.canonical.image_size=[32,32]", "reconstruction=vggt", f"reconstruction.weights={weights}",
                          f"reconstruction.config={tiny / 'config.json'}", "reconstruction.image_width=56",
                          f"output_dir={tmp_path / 'run'}", "device=cpu"])

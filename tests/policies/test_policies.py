@@ -7,8 +7,8 @@ import pytest
 import torch
 from conftest import compose_train
 
-from policies.build import build
-from policies.training import train
+from runner.build import build
+from runner.train_loop import train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -178,7 +178,7 @@ def test_vista_depth_rerenders_views_in_training_only(synthetic_data_dir, tmp_pa
 def test_vista_depth_view_is_what_a_camera_at_the_new_pose_sees():
     """The augmented view of the analytic table scene equals the scene ray-cast from the pose it reports."""
     from policies.preprocess import VistaDepthPreprocess
-    from policies.synthetic import render_plane_scene, synthetic_camera
+    from argus_bench.raycast import render_plane_scene, synthetic_camera
 
     size, target, ee = (64, 64), torch.tensor([0.05, -0.04]), torch.tensor([-0.08, 0.06])
     K, T = synthetic_camera(20.0, 50.0, image_size=size)
@@ -220,7 +220,7 @@ def test_none_preprocess_trains_without_calibration(synthetic_data_dir, tmp_path
 
 def test_missing_dataset_and_camera_messages(synthetic_data_dir, tmp_path):
     with pytest.raises(ValueError, match=r"dataset.root must be a LeRobot dataset.*argus_bench.generate"):
-        build(smoke(synthetic_data_dir, tmp_path, "dataset=bench"))
+        build(smoke(synthetic_data_dir, tmp_path, "dataset=tabletop"))
     with pytest.raises(ValueError, match=r"lacks \['observation.images.cam7'\].*Check dataset.cameras"):
         build(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "dataset.cameras=[cam0,cam7]"))
 
@@ -270,7 +270,7 @@ def test_dda_select_action_shapes_and_bad_preprocess(synthetic_data_dir, tmp_pat
     assert chunks[0].shape == (1, 8, 4)
     torch.testing.assert_close(chunks[0], chunks[1], rtol=0, atol=0)
     # another sampler for a trained head (eval.py / study offline sampler=DDPM inference_steps=N): recorded in the config
-    from policies.evaluation import override_sampler
+    from runner.closed_loop import override_sampler
 
     assert override_sampler(policy, "DDPM", 5, "ck.pt") == {"scheduler": "DDPM", "steps": 5, "clip_sample": True}
     assert override_sampler(policy, None, None, "ck.pt")["steps"] == 5  # nothing given: the one in use
@@ -340,8 +340,8 @@ def test_precomputed_views_equal_the_online_render(synthetic_data_dir, tmp_path)
 def test_dp_loss_trains_the_layer_end_to_end(synthetic_data_dir, tmp_path):
     """preprocess.features + canonical.learnable: the DP loss's gradient reaches the feature encoder
     and the canonical camera through the renderer; both are saved and reloaded; precompute is skipped."""
-    from policies.checkpoint import load_checkpoint
-    from policies.evaluation import load_policy
+    from runner.checkpoint import load_checkpoint
+    from runner.closed_loop import load_policy
     from policies.preprocess import PRECOMPUTED_VIEWS
 
     b = build(smoke(synthetic_data_dir, tmp_path, "preprocess=argus", "preprocess.features=4", "canonical.learnable=true",
@@ -441,7 +441,7 @@ def test_check_signature_fills_policy_defaults_but_catches_real_differences():
     """A checkpoint whose policy node left fields at their defaults (the YAML once restated fewer of them)
     resumes under a config that spells them out; a field that really differs is refused, by name."""
     from policies.base import hydra_node, with_policy_defaults
-    from policies.checkpoint import check_signature
+    from runner.checkpoint import check_signature
     from policies.dp import DPConfig
 
     def check(a, b, path):

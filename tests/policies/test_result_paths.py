@@ -38,13 +38,13 @@ def test_portable_path_rule(tmp_path):
 
 
 def test_a_final_evaluation_records_no_absolute_path(bench_dataset_root, tmp_path):
-    from policies.evaluation import final_evaluation
-    from policies.training import train
+    from runner.closed_loop import final_evaluation
+    from runner.train_loop import train
 
     run = tmp_path / "run"
-    cfg = compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=none",
+    cfg = compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=none",
                          "steps=1", "progress=false", f"output_dir={run}", "final_eval.regions=[a]",
-                         "final_eval.episodes_per_region=1", "env=bench", "env.max_steps=2", f"final_eval.results_file={tmp_path / 'cell.json'}"])
+                         "final_eval.episodes_per_region=1", "env=tabletop", "env.max_steps=2", f"final_eval.results_file={tmp_path / 'cell.json'}"])
     out = train(cfg)
     final_evaluation(cfg, out["checkpoint"], run / "eval_final")
     for f in (run / "eval_final" / "results.json", tmp_path / "cell.json"):  # the run's file and the study's cell copy

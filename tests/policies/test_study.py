@@ -89,7 +89,7 @@ def test_metaworld_cells_file_under_their_benchmark_and_train_its_recipe(capsys)
 
 def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
     results, runs = tmp_path / "results", tmp_path / "runs"
-    extra = ["dataset=bench", f"dataset.root={bench_dataset_root}", "env=bench", "steps=2", "save_freq=1", "keep_freq=2",
+    extra = ["dataset=tabletop", f"dataset.root={bench_dataset_root}", "env=tabletop", "steps=2", "save_freq=1", "keep_freq=2",
              "dataset.canonical.image_size=[32,32]", "final_eval.regions=[a]", "final_eval.episodes_per_region=1",
              "env.max_steps=3", "device=cpu"]
     cells = grid(["pick_place"], ["fixed"], ["dp_none"], [0])
@@ -134,18 +134,20 @@ def test_study_cell_runs_skips_and_resumes(bench_dataset_root, tmp_path):
 def test_demos_cells_take_the_experiments_root_and_stale_roots_are_refused(tmp_path):
     from omegaconf import OmegaConf
 
-    from policies.build import check_generated
+    from runner.datasets import check_generated
 
     ov = StudyCell("pick_place", "fixed", "dp_argus", 0, demos=25).dataset_overrides("cpu")
-    assert ov == ["dataset.generate.episodes=25", "dataset.root=data/bench_pick_place_fixed_cpu64_25demos"]
+    assert ov == ["dataset.generate.episodes=25", "dataset.generate_missing=true",
+                  "dataset.root=data/tabletop_pick_place_fixed_cpu64_25demos"]
     root = tmp_path / "ds"
     (root / "meta").mkdir(parents=True)
     (root / "meta" / "argus_bench.json").write_text(json.dumps({"config": {"task": "pick_place", "regime": "fixed", "episodes": 400,
                                                                           "seed": 0, "image_size": 64}}))
-    dcfg = OmegaConf.create({"task": "pick_place", "regime": "fixed", "generate": {"kind": "bench", "episodes": 400, "image_size": 64}})
+    dcfg = OmegaConf.create({"task": "pick_place", "regime": "fixed", "generate": {"kind": "tabletop", "episodes": 400, "image_size": 64}})
     check_generated(dcfg, root)  # the same generation: fine
     dcfg.generate.episodes = 25
-    with pytest.raises(ValueError, match="generated with episodes=400; the config asks for episodes=25"):
+    with pytest.raises(ValueError, match="generated with episodes=400; the config asks for episodes=25; to train on it as "
+                                         "it is, pass dataset.generate.episodes=400"):
         check_generated(dcfg, root)
 
 
@@ -159,8 +161,8 @@ def test_dda_cells_train_with_the_dda_recipe_on_the_same_data():
     assert not any(a.startswith(("policy=", "preprocess=")) for a in cmd)  # the row file selects them
     assert StudyCell("pick_place", "diverse", "dp_argus", 0).experiment("cpu") == "cpu"
     assert experiment_dataset_root("cpu_dda", "pick_place", "diverse") == experiment_dataset_root("cpu", "pick_place", "diverse")
-    assert StudyCell("pick_place", "diverse", "dda_none", 0, demos=25).dataset_overrides("cpu")[1] == \
-        "dataset.root=data/bench_pick_place_diverse_cpu64_25demos"
+    assert StudyCell("pick_place", "diverse", "dda_none", 0, demos=25).dataset_overrides("cpu")[2] == \
+        "dataset.root=data/tabletop_pick_place_diverse_cpu64_25demos"
 
 
 def test_every_row_file_composes_into_the_training_it_names():
@@ -169,7 +171,7 @@ def test_every_row_file_composes_into_the_training_it_names():
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf, open_dict
 
-    from policies.checkpoint import config_hash
+    from runner.checkpoint import config_hash
     from study import rows as study_rows
 
     rows = study_rows.rows()
@@ -282,11 +284,11 @@ def test_the_diagnosis_scripts_agree_on_their_paths():
 def test_stem_probe_splits_a_kyc_stem(bench_dataset_root, tmp_path, one_thread):
     """A KYC head trained one step through ``row=dp_kyc_absolute``: in the fixed regime its rays are the same in
     every frame, so their part of the stem response does not vary across frames; the RGB part does."""
-    from policies.evaluation import load_policy
-    from policies.training import train
+    from runner.closed_loop import load_policy
+    from runner.train_loop import train
     from study.diagnosis.stem_probe import main as probe_main, stem_probe
 
-    out = train(compose_train(["experiment=smoke", "row=dp_kyc_absolute", "dataset=bench", f"dataset.root={bench_dataset_root}",
+    out = train(compose_train(["experiment=smoke", "row=dp_kyc_absolute", "dataset=tabletop", f"dataset.root={bench_dataset_root}",
                                "steps=1", "progress=false", f"output_dir={tmp_path}"]))
     policy, _ = load_policy(out["checkpoint"])
     assert policy.config.action_mode == "absolute"
@@ -307,12 +309,12 @@ def test_stem_probe_splits_a_kyc_stem(bench_dataset_root, tmp_path, one_thread):
 def test_keypoint_probe_zeroes_only_kyc_rays(bench_dataset_root, tmp_path, one_thread):
     """An ARGUS head with the coverage mask beside RGB has 4 channels, none of them rays: the keypoint probe
     reports their spread and does not zero the extra channel as if it were KYC's rays."""
-    from policies.evaluation import load_policy
-    from policies.training import train
+    from runner.closed_loop import load_policy
+    from runner.train_loop import train
     from study.diagnosis.stem_probe import keypoint_probe
     from torch import nn
 
-    out = train(compose_train(["experiment=smoke", "policy=dp", "preprocess=argus", "preprocess.append_mask=true", "dataset=bench",
+    out = train(compose_train(["experiment=smoke", "policy=dp", "preprocess=argus", "preprocess.append_mask=true", "dataset=tabletop",
                                f"dataset.root={bench_dataset_root}", "steps=1", "progress=false", f"output_dir={tmp_path}"]))
     policy, _ = load_policy(out["checkpoint"])
     enc = policy.model.rgb_encoder

@@ -13,8 +13,8 @@ import pytest
 import torch
 from conftest import REPO, compose_train
 
-from policies.checkpoint import atomic_torch_save, load_checkpoint
-from policies.training import TrainingInterrupted, train
+from runner.checkpoint import atomic_torch_save, load_checkpoint
+from runner.train_loop import TrainingInterrupted, train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -108,7 +108,7 @@ def test_cli_multirun_sweep_with_the_basic_launcher(synthetic_data_dir, tmp_path
 def test_cli_train_then_eval_on_the_benchmark(bench_dataset_root, tmp_path):
     """The quick-start path: train.py (ARGUS, small run) -> checkpoint -> eval.py table + videos."""
     run = tmp_path / "run"
-    r = _run(["train.py", "experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+    r = _run(["train.py", "experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=argus",
               "dataset.canonical.image_size=[32,32]", "steps=3", "progress=false", f"hydra.run.dir={run}"], tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     ev = tmp_path / "eval"
@@ -122,7 +122,7 @@ def test_cli_train_then_eval_on_the_benchmark(bench_dataset_root, tmp_path):
 
 
 def test_eval_refuses_a_checkpoint_of_another_layout(synthetic_data_dir, tmp_path):
-    from policies.evaluation import evaluate_checkpoint, load_policy
+    from runner.closed_loop import evaluate_checkpoint, load_policy
 
     train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=1"))
     ck = tmp_path / "checkpoints" / "last.pt"
@@ -150,9 +150,9 @@ def test_wandb_logger_disabled_mode(synthetic_data_dir, tmp_path):
 def test_batched_and_one_at_a_time_evaluation_agree(bench_dataset_root, tmp_path):
     """The same episodes, stepped one by one or four at a time through one policy call, end identically."""
     from argus_bench.evaluate import evaluate_policy
-    from policies.evaluation import load_policy
+    from runner.closed_loop import load_policy
 
-    out = train(compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+    out = train(compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=argus",
                                "dataset.canonical.image_size=[32,32]", "steps=2", "progress=false", f"output_dir={tmp_path}"]))
     policy, _ = load_policy(out["checkpoint"])
     kw = dict(regions=("a", "d"), episodes_per_region=2, seed=5, image_size=32, max_steps=10, progress=False)
@@ -173,7 +173,7 @@ def test_the_env_feeds_a_head_what_training_fed_it(bench_dataset_root, tmp_path,
     as the dataset frame through the training path (a mismatch would fail a baseline silently)."""
     from argus_bench.tabletop.env import TabletopEnv
     from argus_bench.evaluate import to_policy_observation
-    from policies.build import build
+    from runner.build import build
     from policies.common import obs_to_batch
 
     cfg = compose_train(["experiment=cpu", f"preprocess={preprocess}", f"dataset.root={bench_dataset_root}",
@@ -203,10 +203,10 @@ def test_offline_action_error(bench_dataset_root, tmp_path):
     """study.offline: a head's chunk error on dataset frames, beside the hold-still floor computed here."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from policies.evaluation import load_policy
+    from runner.closed_loop import load_policy
     from study.offline import main, offline_error
 
-    out = train(compose_train(["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=none",
+    out = train(compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=none",
                                "steps=2", "progress=false", f"output_dir={tmp_path}"]))
     policy, _ = load_policy(out["checkpoint"])
     res = offline_error(policy, bench_dataset_root, frames=10**6)
@@ -238,22 +238,29 @@ def test_offline_action_error(bench_dataset_root, tmp_path):
 
 
 def test_run_cost_warning_points_cpu_users_to_the_recipe():
-    from policies.training import warn_cost
+    from runner.train_loop import warn_cost
 
-    msg = warn_cost(torch.device("cpu"), 100_000, 19.0)
-    assert "527.8 h" in msg and "experiment=cpu" in msg
+    msg = warn_cost(torch.device("cpu"), 1_000, 19.0)  # 5.3 h: warned, goes on
+    assert "5.3 h" in msg and "experiment=cpu" in msg
+    with pytest.raises(ValueError, match=r"527.8 h.*more than a day.*experiment=cpu.*allow_slow=true"):
+        warn_cost(torch.device("cpu"), 100_000, 19.0)  # the design card's preset on a CPU: stops at once
+    assert "527.8 h" in warn_cost(torch.device("cpu"), 100_000, 19.0, allow_slow=True)  # asked for: goes on
     assert "experiment=cpu" not in warn_cost(torch.device("cpu"), 3_000, 0.5)
     assert "experiment=cpu" not in warn_cost(torch.device("cpu"), 100_000, 19.0, chose_cpu=True)  # a CPU recipe already
     assert "experiment=cpu" not in warn_cost(torch.device("cuda"), 100_000, 0.2)
 
 
 def test_cpu_recipe_generates_its_dataset(tmp_path):
-    """experiment=cpu with a missing dataset.root writes the benchmark dataset first, then trains."""
+    """experiment=cpu writes its own default root first, then trains; a root the user names (a typo) is not generated
+    unless asked for (dataset.generate_missing=true): the error names the path and the command that writes it."""
     root = tmp_path / "data" / "pp"
-    cfg = compose_train(["experiment=cpu", "preprocess=argus", f"dataset.root={root}", "dataset.generate.episodes=1",
-                         "dataset.generate.image_size=32", "dataset.canonical.image_size=[32,32]", "steps=2", "batch_size=8",
-                         "progress=false", f"output_dir={tmp_path / 'run'}"])
-    out = train(cfg)
+    args = ["experiment=cpu", "preprocess=argus", "dataset.generate.episodes=1", "dataset.generate.image_size=32",
+            "dataset.canonical.image_size=[32,32]", "steps=2", "batch_size=8", "progress=false", f"output_dir={tmp_path / 'run'}"]
+    with pytest.raises(ValueError, match=rf"dataset.root must be a LeRobot dataset; got '{root}'.*generate_missing=true.*"
+                                         rf"python -m argus_bench.generate task=pick_place regime=fixed episodes=1 image_size=32"):
+        train(compose_train(args + [f"dataset.root={root}"]))
+    assert not root.exists()
+    out = train(compose_train(args + [f"dataset.default_root={root}"]))  # the config's own root: generated
     assert (root / "meta" / "info.json").is_file() and len(out["losses"]) == 2
     assert np.isfinite(out["losses"]).all() and min(out["losses"]) > 0, out["losses"]
     assert json.loads((root / "meta" / "argus_bench.json").read_text())["config"]["image_size"] == 32
@@ -264,12 +271,12 @@ def test_checkpoints_leave_out_the_frozen_reconstruction(bench_dataset_root, tmp
     (within 5% of the same run with sensor depth), records their identity, evaluates, and refuses other weights."""
     import shutil
 
-    from policies.evaluation import load_policy
+    from runner.closed_loop import load_policy
 
     tiny = REPO / "tests" / "data" / "vggt" / "tiny"
     weights = tmp_path / "vggt.safetensors"
     shutil.copy(tiny / "weights.safetensors", weights)
-    common = ["experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=argus",
+    common = ["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=argus",
               "dataset.canonical.image_size=[32,32]", "steps=1", "progress=false", "ema.enabled=false"]
     vggt = ["reconstruction=vggt", f"reconstruction.weights={weights}", f"reconstruction.config={tiny / 'config.json'}",
             "reconstruction.image_width=56"]

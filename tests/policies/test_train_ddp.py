@@ -13,9 +13,9 @@ import pytest
 import torch
 from conftest import REPO, compose_train
 
-from policies.checkpoint import atomic_torch_save, load_checkpoint
-from policies.distributed import EpochSampler
-from policies.training import train
+from runner.checkpoint import atomic_torch_save, load_checkpoint
+from runner.distributed import EpochSampler
+from runner.train_loop import train
 
 
 # ------------------------------------------------------------------------------ sampler (fast)
@@ -123,10 +123,10 @@ def test_torchrun_resume_reproduces_the_loss_curve(synthetic_data_dir, tmp_path)
 
 # ------------------------------------------------------------------ periodic closed-loop evaluation
 def test_eval_during_training_runs_and_writes_results(bench_dataset_root, tmp_path, one_thread):
-    """``eval_freq`` with ``env=bench``: one tiny evaluation mid-run, its table under ``eval/step_N``."""
+    """``eval_freq`` with ``env=tabletop``: one tiny evaluation mid-run, its table under ``eval/step_N``."""
     out = tmp_path / "run"
     res = train(compose_train([
-        "experiment=smoke", "dataset=bench", f"dataset.root={bench_dataset_root}", "preprocess=none", "env=bench",
+        "experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", "preprocess=none", "env=tabletop",
         "env.regions=[a]", "env.episodes_per_region=1", "env.max_steps=2", "env.videos_per_region=0",
         "steps=2", "eval_freq=2", "batch_size=8", "progress=false", f"output_dir={out}"]))
     assert res["steps"] == 2 and res["policy"].training  # training mode restored after the evaluation

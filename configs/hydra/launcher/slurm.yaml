@@ -1,6 +1,6 @@
 # SLURM sweeps through hydra-submitit-launcher (pip install hydra-submitit-launcher==1.2.*):
 #   python train.py -m hydra/launcher=slurm preprocess=argus,none,kyc seed=0,1,2
-#   (python -m policies.cache shards are separate processes, e.g. a SLURM array; see policies/cache.py.)
+#   (python -m runner.view_cache shards are separate processes, e.g. a SLURM array; see runner/view_cache.py.)
 defaults:
   - submitit_slurm
 

@@ -54,8 +54,8 @@ class ArgusBenchEnvConfig(EnvConfig):
             from argus_bench.metaworld.env import ACTION_NAMES, CONTROL_HZ, STATE_NAMES
         if self.cameras not in CAMERA_CHOICES:
             raise ValueError(f"env.cameras must be one of {list(CAMERA_CHOICES)}; got {self.cameras!r}")
-        if int(self.image_size) < 16:
-            raise ValueError(f"env.image_size must be >= 16 pixels; got {self.image_size}")
+        if int(self.image_size) < MIN_IMAGE_PX:
+            raise ValueError(f"env.image_size must be >= {MIN_IMAGE_PX} pixels; got {self.image_size}")
         if self.depth_unit not in ("m", "mm"):
             raise ValueError(f"env.depth_unit must be 'm' or 'mm'; got {self.depth_unit!r}")
         if self.fps is None:
@@ -78,5 +78,6 @@ class ArgusBenchEnvConfig(EnvConfig):
 
 
 from argus_bench import GYM_NAMESPACE, register_envs  # noqa: E402  (imports no simulator)
+from argus_bench.cameras import MIN_IMAGE_PX  # noqa: E402
 
 register_envs()

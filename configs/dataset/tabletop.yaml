@@ -1,16 +1,24 @@
 defaults:
   - override /canonical@_global_.canonical: fit   # the canonical camera frames this dataset's box
 
-# A MuJoCo benchmark dataset (argus_bench.generate). Generate it first:
-#   python -m argus_bench.generate task=pick_place regime=diverse episodes=100 root=data/bench_pick_place_diverse
+# The MuJoCo tabletop benchmark's demonstrations (argus_bench.tabletop). The config's own root (default_root) is
+# generated on first use as `generate` says (400 at 64 px: ~3 min on 2 cores); a root you name must exist, unless
+# dataset.generate_missing=true. Or write one yourself:
+#   python -m argus_bench.generate task=pick_place regime=diverse episodes=100 root=data/my_pick_place
 task: pick_place                # pick_place | stack
 regime: diverse                 # fixed | diverse
-repo_id: argus/bench_${dataset.task}_${dataset.regime}
-root: ${paths.data_dir}/bench_${dataset.task}_${dataset.regime}
+repo_id: argus/tabletop_${dataset.task}_${dataset.regime}
+default_root: ${paths.data_dir}/tabletop_${dataset.task}_${dataset.regime}_cpu64
+root: ${dataset.default_root}
+generate_missing: auto          # auto: generate default_root when missing | true: also a root you name | false: never
 cameras: [cam0, cam1]
 in_memory: auto
-hint: python -m argus_bench.generate task=${dataset.task} regime=${dataset.regime} episodes=100 root=${dataset.root}
-generate: null
+hint: python -m argus_bench.generate task=${dataset.task} regime=${dataset.regime} episodes=${oc.select:dataset.generate.episodes,100} root=${dataset.root}
+generate:
+  kind: tabletop
+  episodes: 400
+  image_size: 64
+  seed: 0
 canonical:
   # canonical=fit (default here): the camera frames `box`, the tasks' placement area (argus_bench.tabletop.tasks
   # OBJ_X x OBJ_Y) and working height, seen from `direction` (azimuth, elevation) degrees: above the

@@ -17,16 +17,8 @@ import numpy as np
 import torch
 
 from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, is_depth_key
+from policies.stats import episode_bounds  # noqa: F401 - the frames index episodes as the stats do
 
-
-def episode_bounds(ep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame ``[start, end)`` of its episode, for an ``episode_index`` column whose episodes are
-    contiguous (as in a LeRobot v3 dataset, or after a stable sort)."""
-    ep = np.asarray(ep)
-    change = np.flatnonzero(np.diff(ep)) + 1
-    starts, ends = np.concatenate([[0], change]), np.concatenate([change, [len(ep)]])
-    which = np.searchsorted(starts, np.arange(len(ep)), side="right") - 1
-    return starts[which], ends[which]
 
 
 def can_load_in_memory(dataset: Any, keys: Sequence[str], max_bytes: float = 4e9) -> bool:

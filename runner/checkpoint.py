@@ -1,4 +1,4 @@
-"""Policy checkpoints: format and config checks, weights; the writer, reader and RNG state are
+"""Training checkpoints of a policy: format and config checks (the weights utilities are :mod:`policies.weights`); the writer, reader and RNG state are
 :mod:`training.engine`'s (shared with the VGGT trainer), re-exported here.
 
 A checkpoint is one ``torch.save`` dict (``format`` = :data:`CHECKPOINT_FORMAT`) with the model,
@@ -9,20 +9,18 @@ written to a temporary sibling, fsync'ed and renamed, so a crash never leaves a 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import torch
-from torch import nn
 
 from argus.io import atomic_torch_save, atomic_write_text, json_hash  # noqa: F401 - writers re-exported: one implementation
 from training import engine
 from training.engine import rng_state, set_rng_state  # noqa: F401 - re-exported: the one implementation
 
-__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_reconstruction", "check_signature", "ema_pairs",
-           "code_version", "config_hash", "load_checkpoint", "load_weights", "policy_state_dict", "reconstruction_identity",
-           "rng_state", "set_rng_state"]
+__all__ = ["CHECKPOINT_FORMAT", "atomic_torch_save", "atomic_write_text", "check_signature", "code_version", "config_hash",
+           "load_checkpoint", "rng_state", "set_rng_state"]
 
 CHECKPOINT_FORMAT = "argus-policy-checkpoint/1"
 
@@ -86,63 +84,3 @@ def check_signature(stored: Mapping[str, Any], current: Mapping[str, Any], path:
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     """Read and sanity-check a checkpoint file (ValueError with the reason if it is not one of ours)."""
     return engine.load_checkpoint(path, CHECKPOINT_FORMAT, "an ARGUS policy checkpoint", map_location)
-
-
-def frozen_prefixes(policy: nn.Module) -> list[str]:
-    """State-dict prefixes of frozen reconstructions that their config rebuilds (their weights stay out
-    of checkpoints: VGGT-1B would add ~5 GB to every one)."""
-    from argus.reconstruction.base import Reconstruction
-
-    return [f"{n}." for n, m in policy.named_modules() if isinstance(m, Reconstruction) and m.reloadable and n]
-
-
-def policy_state_dict(policy: nn.Module, state_dict: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """``state_dict`` (default ``policy.state_dict()``) without the frozen, rebuildable reconstruction of ``policy``
-    (see :func:`frozen_prefixes`)."""
-    skip = tuple(frozen_prefixes(policy))
-    sd = policy.state_dict() if state_dict is None else state_dict
-    return {k: v for k, v in sd.items() if not (skip and k.startswith(skip))}
-
-
-def reconstruction_identity(policy: nn.Module) -> dict[str, Any] | None:
-    """The identity (class, weights, hash) of the policy's reconstruction backend, if it has one."""
-    from argus.reconstruction.base import Reconstruction
-
-    recs = [m for m in policy.modules() if isinstance(m, Reconstruction)]
-    return recs[0].identity() if recs else None
-
-
-def ema_pairs(policy: nn.Module, shadow: Sequence[torch.Tensor], where: str) -> list[tuple[str, nn.Parameter, torch.Tensor]]:
-    """``(name, parameter, shadow)`` for each trainable parameter of ``policy``, in order, with the EMA's shadow copy
-    (train.py's EMA runs over exactly these). ValueError naming ``where`` when the counts or a shape differ."""
-    named = [(n, p) for n, p in policy.named_parameters() if p.requires_grad]
-    shadow = list(shadow)
-    if len(shadow) != len(named):
-        raise ValueError(f"{where}: EMA holds {len(shadow)} tensors for {len(named)} trainable parameters")
-    for (n, p), s in zip(named, shadow):
-        if s.shape != p.shape:
-            raise ValueError(f"{where}: EMA tensor for {n} must be {list(p.shape)}; got {list(s.shape)}")
-    return [(n, p, s) for (n, p), s in zip(named, shadow)]
-
-
-def load_weights(policy: nn.Module, state: Mapping[str, Any], path: str | Path) -> None:
-    """Load a checkpoint's weights; only the frozen reconstruction's (rebuilt from its config) may be absent."""
-    try:
-        missing, unexpected = policy.load_state_dict(state, strict=False)
-    except RuntimeError as e:
-        first = str(e).splitlines()[0:3]
-        raise ValueError(f"checkpoint {path} does not fit this policy (another config?): {' '.join(first)}") from None
-    skip = tuple(frozen_prefixes(policy))
-    missing = [k for k in missing if not (skip and k.startswith(skip))]
-    if missing or unexpected:
-        shown = (missing + unexpected)[:4]
-        raise ValueError(f"checkpoint {path} does not fit this policy (another config?): missing {len(missing)} keys, "
-                         f"unexpected {len(unexpected)} (e.g. {shown})")
-
-
-def check_reconstruction(stored: Mapping[str, Any] | None, policy: nn.Module, path: str | Path) -> None:
-    """ValueError when the rebuilt reconstruction is not the one the checkpoint was trained with."""
-    now = reconstruction_identity(policy)
-    if stored is not None and now != stored:
-        raise ValueError(f"checkpoint {path} was trained with the reconstruction {dict(stored)}, but its config now "
-                         f"builds {now}: restore those weights (or retrain)")

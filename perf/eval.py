@@ -33,7 +33,7 @@ def recipe_policy(preprocess: str, size: int) -> torch.nn.Module:
     from hydra.core.hydra_config import HydraConfig
     from hydra.utils import instantiate
 
-    from policies.factory import make_policy
+    from runner.build import make_policy
 
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
         cfg = compose("train", overrides=["experiment=cpu", f"preprocess={preprocess}"], return_hydra_config=True)

@@ -1,6 +1,6 @@
 """From a composed config to a dataset, a preprocessing and a policy (``train.py``, ``eval.py``, caches).
 
-``build(cfg)`` opens (or first generates) the dataset with the ``delta_timestamps`` the head needs,
+``build(cfg)`` opens the dataset (made beforehand: :func:`runner.datasets.ensure_dataset`) with the ``delta_timestamps`` the head needs,
 instantiates the preprocessing and the head, checks that they go together, computes the
 normalisation statistics and, for ``precompute_views=true``, renders the canonical views once;
 ``rebuild_policy(signature)`` rebuilds the head a checkpoint describes.
@@ -10,76 +10,26 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import torch
 from hydra.utils import instantiate
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from policies.common import ACTION, STATE
-from policies.factory import compute_stats, dataset_image_size, delta_timestamps, make_policy
+from policies.dda import DiffuserActorHead
+from policies.dp import DiffusionPolicyHead
+from policies.features import dataset_image_size, delta_timestamps
 from policies.preprocess import ArgusPreprocess, Preprocess
+from policies.stats import compute_stats
+from runner.datasets import open_dataset_meta
+from runner.frames import InMemoryFrames, can_load_in_memory, precompute_views
 
-__all__ = ["open_dataset_meta", "check_generated", "check_pairing", "build", "rebuild_policy"]
+__all__ = ["build", "check_pairing", "make_policy", "rebuild_policy"]
 
 log = logging.getLogger("argus.train")
-
-
-BENCH_KINDS = {"bench": "tabletop", "metaworld": "metaworld"}
-"""``dataset.generate.kind`` -> the benchmark (:data:`argus_bench.generate.BENCHMARKS`) that writes it."""
-
-
-def open_dataset_meta(dcfg: DictConfig):
-    """Dataset metadata, generating the dataset first (a benchmark's or the synthetic one) when configured and missing."""
-    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-    root = Path(str(dcfg.root))
-    if not (root / "meta" / "info.json").exists():
-        gen = dcfg.get("generate")
-        if gen is not None and gen.get("kind") in BENCH_KINDS:
-            from argus_bench.generate import BENCHMARKS
-
-            bench = BENCHMARKS[BENCH_KINDS[gen.kind]]()
-            log.info("generating %d %s %s/%s demonstrations at %d px in %s", int(gen.episodes), BENCH_KINDS[gen.kind],
-                     dcfg.task, dcfg.regime, int(gen.image_size), root)
-            bench.generate(bench.config(task=str(dcfg.task), regime=str(dcfg.regime), episodes=int(gen.episodes),
-                                        root=str(root), repo_id=str(dcfg.repo_id), seed=int(gen.get("seed", 0)),
-                                        image_size=int(gen.image_size)))
-        elif gen is not None and gen.get("kind", "synthetic") == "synthetic":
-            from policies.synthetic import make_synthetic_dataset
-
-            log.info("generating synthetic dataset at %s", root)
-            make_synthetic_dataset(root, episodes=int(gen.episodes), steps=int(gen.steps), image_size=tuple(gen.image_size),
-                                   cameras=tuple(dcfg.cameras), regime=str(dcfg.get("regime", "fixed")), seed=int(gen.seed),
-                                   repo_id=str(dcfg.repo_id))
-        else:
-            hint = dcfg.get("hint") or "python -m argus_bench.generate task=<task> regime=<fixed|diverse> episodes=<N> root=<dir>"
-            raise ValueError(f"dataset.root must be a LeRobot dataset; got {str(root)!r} (no meta/info.json). Write one with: {hint}")
-    else:
-        check_generated(dcfg, root)
-    return LeRobotDatasetMetadata(str(dcfg.repo_id), root=root)
-
-
-def check_generated(dcfg: DictConfig, root: Path) -> None:
-    """ValueError when ``root`` holds a benchmark dataset generated otherwise than ``dataset.generate`` asks
-    (another task, regime, demonstration count, seed or image size): a stale root would train silently on it."""
-    import json
-
-    gen = dcfg.get("generate")
-    meta = root / "meta" / "argus_bench.json"
-    if gen is None or gen.get("kind") not in BENCH_KINDS or not meta.is_file():
-        return
-    have = json.loads(meta.read_text()).get("config", {})
-    want = {"task": str(dcfg.task), "regime": str(dcfg.regime), "episodes": int(gen.episodes),
-            "seed": int(gen.get("seed", 0)), "image_size": int(gen.image_size)}
-    diff = {k: (have.get(k), v) for k, v in want.items() if k in have and have.get(k) != v}
-    if diff:
-        raise ValueError(f"dataset.root {str(root)!r} was generated with "
-                         + ", ".join(f"{k}={a!r}" for k, (a, _) in diff.items()) + "; the config asks for "
-                         + ", ".join(f"{k}={b!r}" for k, (_, b) in diff.items())
-                         + " (point dataset.root elsewhere, or delete it to regenerate)")
 
 
 def check_pairing(policy_config: Any, preprocess: Preprocess) -> None:
@@ -105,8 +55,6 @@ def _instantiate(node: DictConfig, name: str) -> Any:
 
 def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]:
     """Dataset (with delta_timestamps), preprocessing and policy from a composed config."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     meta = open_dataset_meta(cfg.dataset)
     preprocess: Preprocess = _instantiate(cfg.preprocess, "preprocess")
     if not isinstance(preprocess, Preprocess):
@@ -123,8 +71,6 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
         raise ValueError(f"dataset.in_memory must be auto, true or false; got {in_memory!r}")
     dataset = None
     if in_memory is not False:
-        from policies.data import InMemoryFrames, can_load_in_memory
-
         plain = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), **kwargs)
         if in_memory is True or can_load_in_memory(plain, list(dts)):
             dataset = InMemoryFrames(plain, dts)
@@ -133,8 +79,6 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
     if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess) and preprocess.trainable:
         log.info("precompute_views skipped: the ARGUS layer trains (features / learnable camera), so it renders online")
     elif cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess):
-        from policies.data import InMemoryFrames, precompute_views
-
         if not isinstance(dataset, InMemoryFrames):
             raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
         precompute_views(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
@@ -160,6 +104,20 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
         signature["reconstruction"] = rec.identity()
     return {"dataset": dataset, "meta": meta, "preprocess": preprocess, "policy_config": pcfg, "policy": policy,
             "signature": signature, "cfg": cfg}
+
+
+def make_policy(config: Any, preprocess: Preprocess, state_dim: int, action_dim: int, image_size: tuple[int, int],
+                stats: Mapping[str, Mapping[str, object]] | None = None) -> nn.Module:
+    """Head for ``config`` (a :class:`~policies.dp.DPConfig` or :class:`~policies.dda.DDAConfig`) from parts already
+    built: a LeRobot policy (``argus_dp`` / ``argus_dda``) whose config then records the dims (set
+    ``config.preprocess`` to the preprocessing's Hydra node, as :func:`runner.build.build` does, for it to be
+    rebuilt from the config alone). ``DiffusionPolicyHead(config)`` builds everything from a complete config."""
+    name = getattr(config, "name", None)
+    if name == "dp":
+        return DiffusionPolicyHead(config, preprocess, state_dim, action_dim, image_size, stats)
+    if name == "dda":
+        return DiffuserActorHead(config, preprocess, state_dim, action_dim, image_size, stats)
+    raise ValueError(f"policy config must be a DPConfig or DDAConfig (name 'dp' / 'dda'); got {type(config).__name__}")
 
 
 def rebuild_policy(signature: Mapping[str, Any]) -> nn.Module:

@@ -35,14 +35,13 @@ from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from policies.base import with_policy_defaults
-from policies.build import _instantiate, build
-from policies.checkpoint import (
-    CHECKPOINT_FORMAT, atomic_torch_save, check_signature, code_version, config_hash, load_checkpoint, load_weights,
-    policy_state_dict, rng_state,
-)
-from policies.distributed import Dist, EpochSampler, available_cores, init_distributed
-from policies.export import export_pretrained
-from policies.factory import batch_to_device
+from runner.build import _instantiate, build
+from runner.datasets import ensure_dataset
+from policies.weights import load_weights, policy_state_dict
+from runner.checkpoint import CHECKPOINT_FORMAT, atomic_torch_save, check_signature, code_version, config_hash, load_checkpoint, rng_state
+from runner.distributed import Dist, EpochSampler, available_cores, init_distributed
+from runner.export import export_pretrained
+from policies.features import batch_to_device
 from training.engine import EMA, MetricsLog, lr_schedule, restore_training_state, seed_everything, training_state
 
 log = logging.getLogger("argus.train")
@@ -57,14 +56,24 @@ COST_PROBE_STEPS = 5
 """Steps timed before the run's cost is estimated (see :func:`warn_cost`)."""
 
 
-def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: float, chose_cpu: bool = False) -> str:
+CPU_RECIPE = "python train.py experiment=cpu preprocess=<argus|none|kyc|vista_depth> (30-45 min on 2 cores)"
+MAX_CPU_HOURS = 24.0
+"""Past this estimate a run on a CPU that did not ask for one stops (``allow_slow=true`` keeps it going)."""
+
+
+def warn_cost(device: torch.device, remaining_steps: int, seconds_per_step: float, chose_cpu: bool = False,
+              allow_slow: bool = False) -> str:
     """Log what the rest of the run will cost; on a CPU a long run also gets the pointer to the CPU recipe,
-    unless the config asked for the CPU itself (``device: cpu``, as the CPU recipes do)."""
+    unless the config asked for the CPU itself (``device: cpu``, as the CPU recipes do). ValueError (the run stops,
+    naming the CPU recipe) when such a run would take more than :data:`MAX_CPU_HOURS`, unless ``allow_slow``."""
     hours = remaining_steps * seconds_per_step / 3600
     msg = f"{seconds_per_step:.2f} s/step on {device.type}: the remaining {remaining_steps} steps take about {hours:.1f} h"
+    if device.type == "cpu" and hours > MAX_CPU_HOURS and not chose_cpu and not allow_slow:
+        raise ValueError(f"{msg} on this CPU, more than a day: this preset is sized for a GPU. Train the CPU recipe instead: "
+                         f"{CPU_RECIPE}; or pass allow_slow=true to run this one anyway")
     if device.type == "cpu" and hours > 2 and not chose_cpu:
         msg += (". This preset is sized for a GPU; on a CPU-only machine train the CPU recipe instead: "
-                "python train.py experiment=cpu preprocess=<none|argus|kyc|vista_depth> (about 45 min)")
+                f"{CPU_RECIPE}")
         log.warning(msg)
     else:
         log.info(msg)
@@ -79,7 +88,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     if steps < 1:
         raise ValueError(f"steps must be >= 1; got {steps}")
     if (cfg.get("final_eval") or {}).get("enabled") and cfg.get("env") is None:
-        raise ValueError("final_eval.enabled=true needs a benchmark to evaluate in (env=bench, dataset=bench); got env=none")
+        raise ValueError("final_eval.enabled=true needs a benchmark to evaluate in (env=tabletop, dataset=tabletop); got env=none")
     dist, device = init_distributed(str(cfg.device), float(cfg.get("dist_timeout_min") or 120))
     try:
         return _train(cfg, dist, device, steps, tqdm)
@@ -105,8 +114,11 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
         from argus.checks import set_value_checks
 
         set_value_checks(False)
+    if dist.main:  # the dataset is made here, explicitly, by one process (build only opens it)
+        ensure_dataset(cfg.dataset)
+    dist.barrier()
     if cfg.get("cache") and cfg.cache.get("enabled"):
-        from policies.cache import ensure_cache
+        from runner.view_cache import ensure_cache
 
         if dist.main:  # one process writes the cache; the others wait for it
             ensure_cache(cfg)
@@ -238,7 +250,8 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
             batch_in_epoch += 1
             samples += bs * dist.world_size
             if step == start_step + COST_PROBE_STEPS and dist.main:
-                warn_cost(device, steps - step, (time.perf_counter() - t0) / COST_PROBE_STEPS, str(cfg.get("device")) == "cpu")
+                warn_cost(device, steps - step, (time.perf_counter() - t0) / COST_PROBE_STEPS, str(cfg.get("device")) == "cpu",
+                          bool(cfg.get("allow_slow", False)))
             rec = {"step": step, "loss": float(loss_all.detach()), "lr": scheduler.get_last_lr()[0]}
             if gnorm is not None:
                 rec["grad_norm"] = float(gnorm)
@@ -255,7 +268,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
                 save(last, ckpt_dir / f"step_{step:07d}.pt" if kept else None)
             if cfg.eval_freq and step % int(cfg.eval_freq) == 0 and cfg.get("env") is not None:
                 if dist.main:
-                    from policies.evaluation import evaluate_during_training
+                    from runner.closed_loop import evaluate_during_training
 
                     res = evaluate_during_training(policy, ema, params, cfg, out_dir / "eval" / f"step_{step:07d}",
                                                    tuple(signature["image_size"]))
@@ -270,7 +283,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
     elapsed = time.perf_counter() - t0
     result = None
     if (cfg.get("final_eval") or {}).get("enabled") and dist.main:  # the run's closed-loop result, exactly as eval.py would compute it
-        from policies.evaluation import final_evaluation
+        from runner.closed_loop import final_evaluation
 
         result = final_evaluation(cfg, last, out_dir / "eval_final")
         if logger is not None:

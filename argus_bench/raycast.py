@@ -122,7 +122,7 @@ def make_synthetic_dataset(
     return LeRobotDataset(repo_id, root=root, depth_output_unit="m")  # every reader opens depth in metres
 
 
-USAGE = ("python -m policies.synthetic root=<new dir> [episodes=8] [steps=24] [size=32] [regime=fixed|diverse] "
+USAGE = ("python -m argus_bench.raycast root=<new dir> [episodes=8] [steps=24] [size=32] [regime=fixed|diverse] "
          "[seed=0] [repo_id=argus/synthetic]")
 OPTIONS = {"root": str, "episodes": 8, "steps": 24, "size": 32, "regime": "fixed", "seed": 0, "repo_id": "argus/synthetic"}
 
@@ -139,7 +139,7 @@ def parse_args(argv: list[str]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m policies.synthetic root=<dir> ...``: write a tiny synthetic ARGUS dataset."""
+    """``python -m argus_bench.raycast root=<dir> ...``: write a tiny synthetic ARGUS dataset."""
     def body(a: dict) -> None:
         ds = make_synthetic_dataset(a["root"], a["episodes"], a["steps"], (a["size"], a["size"]), regime=a["regime"],
                                     seed=a["seed"], repo_id=a["repo_id"])

@@ -20,7 +20,7 @@ from typing import Any
 
 from torch import Tensor, nn
 
-from policies.checkpoint import ema_pairs, policy_state_dict
+from policies.weights import ema_pairs, policy_state_dict
 
 __all__ = ["ema_state_dict", "export_pretrained"]
 
@@ -37,12 +37,12 @@ def ema_state_dict(policy: nn.Module, ema: Any | None) -> dict[str, Tensor]:
 def export_pretrained(policy: nn.Module, out_dir: str | Path, ema: Any | None = None) -> Path:
     """Write ``policy`` (EMA weights when ``ema`` is given) as a LeRobot ``pretrained_model`` folder at ``out_dir``."""
     from policies.base import ArgusPolicyMixin
-    from policies.processor import make_argus_pre_post_processors
+    from policies.lerobot_pipeline import make_argus_pre_post_processors
 
     if not isinstance(policy, ArgusPolicyMixin):
         raise ValueError(f"policy must be an argus_dp / argus_dda head; got {type(policy).__name__}")
     if not isinstance(policy.config.preprocess, Mapping):  # a head built from a bare module cannot be rebuilt
-        raise ValueError("policy.config.preprocess must hold the preprocessing's Hydra node (policies.build sets it); "
+        raise ValueError("policy.config.preprocess must hold the preprocessing's Hydra node (runner.build sets it); "
                          f"got {policy.config.preprocess!r}")
     out = Path(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -54,7 +54,7 @@ def bench(args: dict) -> None:
 
     size, layouts = args["size"], args["layouts"]
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
-        cfg = compose("train", overrides=["dataset=bench", "preprocess=argus", f"canonical={args['canonical']}",
+        cfg = compose("train", overrides=["dataset=tabletop", "preprocess=argus", f"canonical={args['canonical']}",
                                           "hydra.runtime.output_dir=/tmp", "task_name=x", "output_dir=/tmp"])
     pre = instantiate(cfg.preprocess)
     cam = pre.layer.canonical

@@ -8,13 +8,13 @@ raw images (``train.py ... cache.enabled=true``, or point ``dataset.root`` at it
 canonical view of the cameras (no raw images, no depth maps), so LeRobot's stock policies train on it:
 ``lerobot-train --policy.type=diffusion --dataset.root=<cache>/dataset``.
 
-    python -m policies.cache preprocess=argus dataset=bench [reconstruction=vggt] [shard=i num_shards=n]
-    python -m policies.cache ... merge=true            # after all shards finished
+    python -m runner.view_cache preprocess=argus dataset=tabletop [reconstruction=vggt] [shard=i num_shards=n]
+    python -m runner.view_cache ... merge=true            # after all shards finished
 
 Arguments are ``train.py``'s Hydra overrides plus ``shard``, ``num_shards``, ``merge``, ``batch_size``
 and ``device``. Shards split the episodes (episode e goes to shard e mod n), so a DROID-scale
 dataset is built by many GPUs at once, one process per shard (e.g. a SLURM array job running
-``python -m policies.cache ... shard=$SLURM_ARRAY_TASK_ID num_shards=n``; this entry point is not a
+``python -m runner.view_cache ... shard=$SLURM_ARRAY_TASK_ID num_shards=n``; this entry point is not a
 Hydra app, so it does not take ``-m``/launcher sweeps itself); ``merge=true`` then aggregates the
 shards into one dataset.
 
@@ -42,6 +42,7 @@ import torch
 
 from argus.cli import run_tool
 from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, calibration_keys
+from policies.presets import config_dir
 
 log = logging.getLogger("argus.cache")
 
@@ -110,10 +111,10 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
 
     from argus.io import read_frames
     from policies.common import depth_key, image_key
-    from policies.factory import batch_to_device
+    from policies.features import batch_to_device
     from policies.preprocess import ArgusPreprocess
-    from policies.build import open_dataset_meta
-    from policies.distributed import resolve_device
+    from runner.datasets import open_dataset_meta
+    from runner.distributed import resolve_device
 
     if not (0 <= shard < num_shards):
         raise ValueError(f"shard must be in [0, num_shards={num_shards}); got {shard}")
@@ -144,7 +145,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
             v["dtype"] = "image"
             v.pop("video_info", None)
     feats[image_key(CANONICAL)] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"],
-                                   "info": {"convention": "ARGUS canonical view (policies.cache); config in meta/argus_cache.json"}}
+                                   "info": {"convention": "ARGUS canonical view (runner.view_cache); config in meta/argus_cache.json"}}
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
@@ -273,16 +274,9 @@ def ensure_cache(cfg: Any, build: bool = True):
     return new
 
 
-def config_dir() -> Path:
-    """The Hydra config directory: ``$ARGUS_CONFIG_DIR``, else ``configs/`` of this checkout, else of the cwd."""
-    for c in (os.environ.get("ARGUS_CONFIG_DIR"), Path(__file__).resolve().parents[1] / "configs", Path.cwd() / "configs"):
-        if c and (Path(c) / "train.yaml").is_file():
-            return Path(c)
-    raise ValueError("configs/train.yaml not found: run from the repository root or set ARGUS_CONFIG_DIR=<repo>/configs")
-
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m policies.cache <train overrides> [shard=i num_shards=n] [merge=true]``."""
+    """``python -m runner.view_cache <train overrides> [shard=i num_shards=n] [merge=true]``."""
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
 
     def body(a: tuple[dict[str, Any], Any]) -> None:

@@ -41,7 +41,7 @@ def compose(overrides: list[str]):
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
-    import policies  # noqa: F401 - registers the policies' config schemas that configs/policy/*.yaml extend
+    import runner.schemas  # noqa: F401 - registers the heads' config schemas that configs/policy/*.yaml extend
 
     with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
         cfg = _compose("train", overrides=overrides, return_hydra_config=True)
@@ -53,7 +53,7 @@ def compose(overrides: list[str]):
 
 def steps_per_second(cfg, warmup: int) -> float:
     """Median samples/s over steps after ``warmup`` (per-step wall times from a timing hook)."""
-    from policies.training import train
+    from runner.train_loop import train
 
     times: list[float] = []
     orig = torch.optim.AdamW.step
@@ -108,7 +108,7 @@ def bench(args: SimpleNamespace) -> int:
         "argus_online": base + ["preprocess=argus"],
         "argus_cache": base + ["preprocess=argus", "cache.enabled=true"],
     }
-    from policies.cache import ensure_cache
+    from runner.view_cache import ensure_cache
 
     t = time.perf_counter()
     ensure_cache(compose(runs["argus_cache"] + [f"output_dir={work / 'prep'}"]))

@@ -8,6 +8,7 @@ videos (input views, and the canonical view for ``preprocess=argus``).
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Iterator, Mapping
@@ -20,35 +21,16 @@ import torch
 from torch import nn
 
 from argus.schema import is_depth_key
-from policies.build import rebuild_policy
+from runner.build import rebuild_policy
 from policies.preprocess import ArgusPreprocess
-from policies.checkpoint import (
-    atomic_write_text, check_reconstruction, code_version, config_hash, ema_pairs, load_checkpoint, load_weights,
-)
-from policies.distributed import available_cores, resolve_device
+from policies.weights import check_reconstruction, ema_pairs, load_weights
+from runner.checkpoint import atomic_write_text, code_version, config_hash, load_checkpoint
+from runner.distributed import available_cores, resolve_device
 
 log = logging.getLogger("argus.eval")
 
 
 
-def benchmark_dir(task: str) -> Path:
-    """The study's folder of ``task``'s benchmark: ``.`` for the tabletop (the first benchmark, at the top of
-    ``results/`` and ``outputs/study/``), ``metaworld`` for Meta-World's tasks (ValueError for an unknown task)."""
-    from argus_bench import benchmark_of
-
-    bench = benchmark_of(str(task))
-    return Path(".") if bench == "tabletop" else Path(bench)
-
-
-def cell_path(results_dir: str | Path, task: str, regime: str, method: str, seed: int) -> Path:
-    """Where the study keeps one cell's evaluation: ``<results_dir>/[<benchmark>/]<task>/<regime>/<method>/seed<S>.json``
-    (:func:`benchmark_dir`: ``results/pick_place/...``, ``results/metaworld/pick-place-v3/...``)."""
-    for name, v in (("task", task), ("regime", regime), ("method", method)):
-        if not v or "/" in str(v) or str(v).startswith("."):
-            raise ValueError(f"{name} must be a plain name (no '/'); got {v!r}")
-    if int(seed) < 0:
-        raise ValueError(f"seed must be >= 0; got {seed}")
-    return Path(results_dir) / benchmark_dir(task) / str(task) / str(regime) / str(method) / f"seed{int(seed)}.json"
 
 
 def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_ema: bool = True) -> tuple[nn.Module, dict]:
@@ -153,6 +135,18 @@ def evaluate_expert(cfg: Mapping[str, Any]):
             e.close()
 
 
+def check_config_json(path: Path) -> None:
+    """ValueError naming ``path`` when it is not a JSON object with a policy ``type`` (an empty or torn file)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"policy config {path} is not valid JSON ({e}): re-export the policy "
+                         f"(train.py writes <run>/pretrained_model, lerobot-train <run>/checkpoints/<step>/pretrained_model)") from None
+    if not isinstance(data, dict) or "type" not in data:
+        raise ValueError(f"policy config {path} must be a JSON object with the policy's 'type' (e.g. argus_dp); "
+                         f"got {type(data).__name__}{' without type' if isinstance(data, dict) else ''}")
+
+
 class LeRobotPolicy:
     """A LeRobot ``PreTrainedPolicy`` with its pre/post-processors, as ``evaluate_policy`` calls a policy.
 
@@ -160,7 +154,7 @@ class LeRobotPolicy:
     lerobot-train's) and any other LeRobot policy. Benchmark observations are already LeRobot batches;
     depth maps are converted to the unit the policy's pipeline expects (``config.depth_unit``, LeRobot's
     default "mm"), and the pre-processor keeps the per-episode ``camera.*`` calibration
-    (:func:`policies.processor.load_pre_post_processors`). The project's heads draw each episode's noise
+    (:func:`policies.lerobot_pipeline.load_pre_post_processors`). The project's heads draw each episode's noise
     from its own seed (``reset(seeds)``), as for checkpoints; other policies from the global RNG.
     """
 
@@ -170,12 +164,13 @@ class LeRobotPolicy:
         from lerobot.utils.import_utils import register_third_party_plugins
 
         from policies.base import ArgusPolicyMixin
-        from policies.processor import load_pre_post_processors
+        from policies.lerobot_pipeline import load_pre_post_processors
 
         register_third_party_plugins()  # lerobot_policy_* distributions (lerobot_policy_argus: argus_dp, argus_dda)
         path = Path(path)
         if not (path / "config.json").is_file():
             raise ValueError(f"policy_path must be a LeRobot pretrained_model directory (config.json, model.safetensors); got {str(path)!r}")
+        check_config_json(path / "config.json")
         cfg = PreTrainedConfig.from_pretrained(path)
         cfg.device = str(device)
         self.policy = get_policy_class(cfg.type).from_pretrained(path, config=cfg).eval()
@@ -240,7 +235,7 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     if (sig["state_dim"], sig["action_dim"]) != want:
         raise ValueError(
             f"checkpoint {cfg['checkpoint']} has state/action dims {sig['state_dim']}/{sig['action_dim']}; the benchmark "
-            f"of {cfg['env']['task']!r} uses {want[0]}/{want[1]}: train it on that benchmark's dataset (dataset=bench / "
+            f"of {cfg['env']['task']!r} uses {want[0]}/{want[1]}: train it on that benchmark's dataset (dataset=tabletop / "
             "dataset=metaworld)"
         )
     method = cfg.get("method") or train_cfg.get("task_name") or "policy"
@@ -317,8 +312,7 @@ def exclusive(lock: str | Path | None) -> Iterator[None]:
 def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
     """``final_eval`` of a training run: ``eval.py checkpoint=<last.pt>`` with the ``final_eval`` settings.
 
-    Writes ``results.json`` to ``out_dir``; with ``final_eval.publish=true`` also the study's cell file
-    ``<paths.results_dir>/[<benchmark>/]<task>/<regime>/<method>/seed<S>.json`` (:func:`cell_path`; or ``final_eval.results_file``).
+    Writes ``results.json`` to ``out_dir``, and to ``final_eval.results_file`` when given (the study passes its cell's file).
     """
     from omegaconf import OmegaConf
 
@@ -330,8 +324,6 @@ def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
         res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
                                    "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True))})
     dest = fe.get("results_file")
-    if dest is None and fe.get("publish"):
-        dest = cell_path(c["paths"]["results_dir"], c["dataset"]["task"], c["dataset"]["regime"], method, int(c["seed"]))
     if dest is not None:
         log.info("results written to %s", atomic_write_text(res.to_json(), dest))
     log.info("final evaluation: %s", res.to_markdown().splitlines()[-1])
