@@ -45,6 +45,7 @@ from argus_bench.tabletop.cameras import REGIONS
 from argus_bench import make_env
 from argus_bench.cameras import CAMERA_NAMES
 from argus_bench.env import BenchmarkEnv
+from argus_bench.faults import Fault
 
 EVAL_CAMERAS = ("fixed", *REGIONS)
 """What ``regions`` may name: the five regions, and ``fixed`` (the fixed regime's own two training
@@ -192,6 +193,9 @@ class EvalResult:
     episodes: list[dict[str, Any]] = field(default_factory=list)
     videos: list[str] = field(default_factory=list)
     timing: dict[str, Any] = field(default_factory=dict)
+    fault: dict[str, Any] = field(default_factory=lambda: {"name": "none", "level": 0, "severity": None})
+    """The fault the policy met (:mod:`argus_bench.faults`): ``name``, ``level`` (k, 0 = none) and ``severity``
+    (entry k of the fault's levels)."""
 
     @property
     def regions(self) -> list[str]:
@@ -302,6 +306,7 @@ def evaluate_policy(
     num_envs: int | None = None,
     progress: bool = True,
     meta: dict[str, Any] | None = None,
+    fault: Fault | None = None,
 ) -> EvalResult:
     """Run ``policy`` over ``regions`` x ``episodes_per_region`` object configurations, batched.
 
@@ -323,6 +328,11 @@ def evaluate_policy(
     the timing in ``results.json`` (checkpoint, step, training time, machine; callers pass its paths
     through :func:`portable_path`). The ``videos`` are recorded by :func:`portable_path` with the
     run folder ``out_dir/..`` as ``run_dir`` (``final_eval``: the training run), never absolute.
+
+    ``fault`` (:func:`argus_bench.faults.make_fault`; None: none) corrupts what the policy receives: each episode
+    draws its fault from its own stream (:meth:`~argus_bench.faults.Fault.episode`, seeded by the episode's seeds),
+    and every observation passes through it before :func:`to_policy_observation` (the videos show it too); the
+    simulator is untouched. ``results.json`` records it (``fault``, and per episode what was drawn).
     """
     from tqdm import tqdm
 
@@ -357,11 +367,13 @@ def evaluate_policy(
             success, n_steps = list(done), [0] * B
             timing["sim_s"] += time.perf_counter() - t
             _reset_policy(policy, [int(np.random.SeedSequence([so, sc]).generate_state(1)[0]) for _, _, so, sc in wave])
+            faults = [fault.episode(so, sc) for _, _, so, sc in wave] if fault is not None else None
             record = [out is not None and k < videos_per_region for _, k, _, _ in wave]
             frames: list[list[np.ndarray]] = [[] for _ in range(B)]
             instruction = envs[0].instruction
             while not all(done):
-                pobs = to_policy_observation(obs, instruction, device)
+                seen = obs if faults is None else [f.apply(o, n) for f, o, n in zip(faults, obs, n_steps)]
+                pobs = to_policy_observation(seen, instruction, device)
                 t = time.perf_counter()
                 with torch.inference_mode():
                     actions = _actions_to_numpy(policy.select_action(pobs), B, action_dim)
@@ -375,7 +387,7 @@ def evaluate_policy(
                     if done[i]:
                         continue
                     if record[i]:
-                        views = [obs[i][image_key(n)] for n in CAMERA_NAMES]
+                        views = [seen[i][image_key(n)] for n in CAMERA_NAMES]
                         if canon is not None:
                             views.append(_fit_height(canon[i], envs[i].height))
                         frames[i].append(np.concatenate(views, axis=1))
@@ -390,8 +402,11 @@ def evaluate_policy(
                                  "success": success[i], "steps": n_steps[i],
                                  "final_state": [float(x) for x in obs[i]["observation.state"]],
                                  "cameras": [asdict(p) for p in envs[i].camera_poses]})
+                if faults is not None:
+                    episodes[-1]["fault"] = faults[i].summary()
                 if record[i] and frames[i]:
-                    last = [obs[i][image_key(n)] for n in CAMERA_NAMES]
+                    final = obs[i] if faults is None else faults[i].apply(obs[i], n_steps[i])
+                    last = [final[image_key(n)] for n in CAMERA_NAMES]
                     if canonical_view is not None:
                         last.append(frames[i][-1][:, len(CAMERA_NAMES) * envs[i].width:])
                     frames[i].append(np.concatenate(last, axis=1))
@@ -409,6 +424,8 @@ def evaluate_policy(
     timing["env_steps_per_s"] = timing["env_steps"] / max(timing["seconds"], 1e-9)
     timing.update(meta or {})  # what produced the result (checkpoint, step, training time, machine)
     result = EvalResult(task, method, episodes_per_region, successes, episodes, videos, timing)
+    if fault is not None:
+        result.fault = fault.record()
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(result.to_json(), out / "results.json")

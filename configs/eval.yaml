@@ -1,9 +1,11 @@
 # python eval.py checkpoint=<run>/checkpoints/last.pt [env.episodes_per_region=10] [env.regions=[a,b]] [env.seed=1]
 # python eval.py expert=true env.task=pick_place [env.image_size=64]   # the scripted expert through the same loop
+# python eval.py checkpoint=... fault=depth fault.severity=2        # level 2 of configs/fault/depth.yaml's severities
 # env.seed picks a family of layouts and cameras: 1 = validation (choose hyper-parameters), 0 = the reported one.
 defaults:
   - paths: default
   - env: bench
+  - fault: none                 # fault=<none|extrinsic|intrinsic|depth|dropout> fault.severity=<k> (1-based, 0 = none)
   - _self_
 
 checkpoint: null                # a training checkpoint (or expert=true)

@@ -9,6 +9,7 @@ defaults:
   - reconstruction: depth
   - env: none
   - logger: none
+  - fault@final_eval.fault: none  # final_eval under a fault: fault@final_eval.fault=depth final_eval.fault.severity=2
   - _self_
   - experiment: null
   - row: null                     # a study row (configs/row/): its head, preprocessing and overrides, after the recipe

@@ -94,13 +94,16 @@ def canonical_view_fn(policy: nn.Module):
 
 
 def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int, out_dir: str | Path | None,
-                  method: str, device: torch.device, progress: bool = True, meta: Mapping[str, Any] | None = None):
+                  method: str, device: torch.device, progress: bool = True, meta: Mapping[str, Any] | None = None,
+                  fault: Mapping[str, Any] | None = None):
     """One :func:`argus_bench.evaluate.evaluate_policy` run from an ``env`` config node.
 
     ``image_size``: the training images' size (the checkpoint's); ``env.image_size`` overrides it.
+    ``fault``: a ``configs/fault/<name>.yaml`` node (:func:`argus_bench.faults.fault_from_config`; None: none).
     """
     try:
         from argus_bench.evaluate import evaluate_policy
+        from argus_bench.faults import fault_from_config
     except ImportError as e:  # pragma: no cover - the benchmark ships with the package
         raise ValueError(f"closed-loop evaluation needs the MuJoCo benchmark (argus.bench): {e}") from None
     return evaluate_policy(
@@ -109,6 +112,7 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
         num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), "software": software(), **portable_meta(meta or {}, out_dir)},
+        fault=fault_from_config(fault),  # fault hook: cfg.fault -> what the policy receives
     )
 
 
@@ -133,6 +137,7 @@ def evaluate_expert(cfg: Mapping[str, Any]):
     """``eval.py expert=true``: the scripted expert through the same batched loop and table."""
     from argus_bench import make_env  # the task's benchmark: the tabletop or Meta-World
     from argus_bench.evaluate import MAX_ENVS, ExpertPolicy, check_plan
+    from argus_bench.faults import fault_from_config
 
     env_cfg = cfg["env"]
     check_plan(list(env_cfg["regions"]), int(env_cfg["episodes_per_region"]), int(env_cfg["seed"]), env_cfg.get("max_steps"))
@@ -147,7 +152,8 @@ def evaluate_expert(cfg: Mapping[str, Any]):
             episodes_per_region=int(env_cfg["episodes_per_region"]), seed=int(env_cfg["seed"]),
             max_steps=env_cfg.get("max_steps"), method=str(cfg.get("method") or "expert"), out_dir=cfg["out_dir"],
             videos_per_region=int(env_cfg.get("videos_per_region", 1)), env=envs, progress=bool(cfg.get("progress", True)),
-            meta={"machine": machine(), "software": software(), "eval_seed": int(env_cfg["seed"])})
+            meta={"machine": machine(), "software": software(), "eval_seed": int(env_cfg["seed"])},
+            fault=fault_from_config(cfg.get("fault")))
     finally:
         for e in envs:
             e.close()
@@ -213,7 +219,8 @@ def evaluate_lerobot(cfg: Mapping[str, Any]):
                          f"the benchmark can render; its inputs are {sorted(policy.config.input_features)}")
     size = policy.config.input_features[cams[0]].shape[-1]
     return run_benchmark(policy, cfg["env"], int(size), cfg["out_dir"], str(cfg.get("method") or policy.config.type), device,
-                         bool(cfg.get("progress", True)), {"policy_path": str(cfg["policy_path"]), "eval_seed": int(cfg["env"]["seed"])})
+                         bool(cfg.get("progress", True)), {"policy_path": str(cfg["policy_path"]), "eval_seed": int(cfg["env"]["seed"])},
+                         cfg.get("fault"))
 
 
 def evaluate_checkpoint(cfg: Mapping[str, Any]):
@@ -256,7 +263,7 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     if sampler is not None:
         meta["sampler"] = sampler
     return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
-                         bool(cfg.get("progress", True)), meta)
+                         bool(cfg.get("progress", True)), meta, cfg.get("fault"))
 
 
 def checkpoint_env(env_cfg: Mapping[str, Any], train_cfg: Mapping[str, Any]) -> dict[str, Any]:
@@ -328,7 +335,8 @@ def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
     env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed") if fe.get(k) is not None}}
     with exclusive(fe.get("lock")):
         res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
-                                   "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True))})
+                                   "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True)),
+                                   "fault": fe.get("fault")})
     dest = fe.get("results_file")
     if dest is None and fe.get("publish"):
         dest = cell_path(c["paths"]["results_dir"], c["dataset"]["task"], c["dataset"]["regime"], method, int(c["seed"]))

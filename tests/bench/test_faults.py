@@ -220,3 +220,59 @@ def test_depth_fault_draws_per_step_and_dropout_blanks_one_camera():
     ep = d.episode(3, 3)
     out = np.array([d.missing(ep, s) for s in range(5000)])
     assert abs(out.mean() - 0.2) < 0.04 and all(len(set(out[i:i + 5])) == 1 for i in range(0, 5000, 5))
+
+
+def test_level_zero_is_a_clean_run_and_faults_reach_the_policy(tmp_path):
+    """Through evaluate_policy with the scripted expert plus a probe of what it receives (64 px, a few steps)."""
+    from argus_bench.evaluate import ExpertPolicy, evaluate_policy
+    from argus_bench.tabletop.env import TabletopEnv
+
+    env = TabletopEnv("pick_place", image_size=32)
+
+    class Probe(ExpertPolicy):
+        def __init__(self, env):
+            super().__init__(env)
+            self.seen = []
+
+        def select_action(self, observation):
+            self.seen.append({k: v.clone() for k, v in observation.items() if torch.is_tensor(v)})
+            a = super().select_action(observation)
+            # the action depends on what it is told (depth, intrinsics, pose): a fault must change the episode
+            told = (observation["observation.depth.cam0"].mean() + observation["camera.cam0.K"][:, 0] / 1e3
+                    + observation["camera.cam0.T_world_cam"][:, 3])
+            return a + 0.01 * told.float()[:, None] * torch.tensor([1.0, 0, 0, 0, 0])
+
+    def run(fault, out=None):
+        p = Probe(env)
+        res = evaluate_policy(p, "pick_place", regions=("a",), episodes_per_region=2, env=env, max_steps=4,
+                              progress=False, fault=fault, out_dir=out, videos_per_region=0)
+        return res, p.seen
+
+    clean, seen0 = run(None)
+    for name, levels in LEVELS.items():
+        res, seen = run(make_fault(name, 0, levels))  # level 0 = no fault
+        assert res.episodes == clean.episodes and len(seen) == len(seen0)
+        for a, b in zip(seen0, seen):
+            assert all(torch.equal(a[k], b[k]) for k in a)
+    for name, levels in LEVELS.items():
+        res, seen = run(make_fault(name, len(levels), levels), tmp_path / name)
+        assert res.fault == {"name": name, "level": len(levels), "severity": levels[-1]}
+        assert json.loads((tmp_path / name / "results.json").read_text())["fault"]["level"] == len(levels)
+        changed = {k for k in seen0[0] if not torch.equal(seen0[0][k], seen[0][k])}  # the first step: same scene
+        want = {"extrinsic": {"camera.cam0.T_world_cam", "camera.cam1.T_world_cam"},
+                "intrinsic": {"camera.cam0.K", "camera.cam1.K"},
+                "depth": {"observation.depth.cam0", "observation.depth.cam1"}}.get(name)
+        if want is not None:
+            assert want <= changed and not any(k.startswith("observation.images") for k in changed), (name, changed)
+            assert [e["final_state"] for e in res.episodes] != [e["final_state"] for e in clean.episodes]
+        else:  # dropout 1.0: the dropped camera black and without depth at every step (one env: episodes in turn)
+            t = 0
+            for e in res.episodes:
+                cam = e["fault"]["dropped"]
+                for o in seen[t:t + e["steps"]]:
+                    assert not o[f"observation.images.{cam}"].any() and not o[f"observation.depth.{cam}"].any()
+                    assert all(o[f"observation.images.{c}"].any() for c in ("cam0", "cam1") if c != cam)
+                t += e["steps"]
+            assert t == len(seen) > 0
+    assert clean.fault == {"name": "none", "level": 0, "severity": None}
+    env.close()
