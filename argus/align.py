@@ -20,7 +20,7 @@ predicted depths disagree in scale are not forced onto one number.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import torch
@@ -69,20 +69,26 @@ class AlignedCloud:
     view_scale: Tensor | None = None
 
 
-def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor]:
+def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor, valid: Tensor | None = None) -> tuple[Tensor, Tensor]:
     """Equation 1's scale: real over predicted baseline of the largest-baseline pair.
 
     Args:
         T_world_cam: ``[B, V, 4, 4]`` known poses.
         T_model_cam: ``[B, V, 4, 4]`` predicted poses in the model frame.
+        valid: ``[B, V]`` bool, the views that are there (None: all); the pair is chosen among them. A row with
+            fewer than 2 (a lost camera) has no baseline: it gets :data:`FALLBACK_SCALE` and the pair ``(a, a)``
+            of its valid view (``(0, 0)`` with none), so that the layer stays finite (see :data:`FALLBACK_SCALE`).
     Returns:
         ``s [B]`` and the pair ``[B, 2]``.
     Raises:
-        ValueError: fewer than 2 views, coincident camera centres, or a zero predicted baseline.
+        ValueError: fewer than 2 views, coincident camera centres, or a zero predicted baseline (of rows with
+            at least 2 valid views).
     """
     if T_world_cam.shape[1] < 2:
         raise ValueError(f"extrinsics must hold at least 2 views to fix the metric scale; got V={T_world_cam.shape[1]}")
-    pair, real = largest_baseline_pair(T_world_cam)
+    pair, real = largest_baseline_pair(T_world_cam, valid)
+    alone = _fewer_than_two(valid, real)
+    real = torch.where(alone, torch.ones_like(real), real)
     if bool((real < MIN_BASELINE).any()):
         raise ValueError(
             f"extrinsics: all camera centres coincide (largest baseline {float(real.min()):.2e} m); "
@@ -91,7 +97,7 @@ def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tens
     cp = camera_centers(T_model_cam)
     idx = pair[..., None].expand(-1, -1, 3)
     pa, pb = cp.gather(1, idx).unbind(1)
-    pred = (pa - pb).norm(dim=-1)
+    pred = torch.where(alone, torch.full_like(real, 1.0 / FALLBACK_SCALE), (pa - pb).norm(dim=-1))
     if bool((pred < MIN_BASELINE * real).any()):
         raise ValueError(
             f"T_model_cam: the predicted baseline of cameras {pair[pred.argmin()].tolist()} is zero "
@@ -100,16 +106,30 @@ def metric_scale(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tens
     return real / pred, pair
 
 
+FALLBACK_SCALE = 1.0
+"""The scale of a row with fewer than 2 valid views (no baseline fixes it): unit. Exact for a reconstruction in
+metres (sensor depth, the calibration-conditioned VGGT, whose scale is 1 by construction); a plain VGGT's single
+view is then placed, by that view's known pose, at the model's own unit (finite, not metric)."""
+
+
+def _fewer_than_two(valid: Tensor | None, real: Tensor) -> Tensor:
+    """``[B]`` bool: rows with fewer than 2 valid views (never, without a mask)."""
+    if valid is None:
+        return torch.zeros_like(real, dtype=torch.bool)
+    return valid.sum(-1) < 2
+
+
 def _similarity(s: Tensor, R: Tensor, t: Tensor) -> Tensor:
     return make_pose(s[..., None, None] * R, t)
 
 
-def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+def pair_transform(T_world_cam: Tensor, T_model_cam: Tensor, valid: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
     """Equation 1 as a similarity ``T_world_model [B, 4, 4]``: ``T_world_camA * S(s) * T_camA_model``.
 
     Expanding ``P_W = R_wA s R_mA^T (P_m - t_mA) + t_wA``. Returns the transform, ``s`` and the pair.
+    ``valid [B, V]``: the views that are there (:func:`metric_scale`); camera A is one of them.
     """
-    s, pair = metric_scale(T_world_cam, T_model_cam)
+    s, pair = metric_scale(T_world_cam, T_model_cam, valid)
     return _pair_similarity(T_world_cam, T_model_cam, s, pair), s, pair
 
 
@@ -363,6 +383,7 @@ def align_to_world(
     conf_percentile: float | None = None,
     conf_threshold: float | None = None,
     workspace: Tensor | None = None,
+    view_valid: Tensor | None = None,
 ) -> AlignedCloud:
     """Bring a reconstruction into the metric world frame.
 
@@ -385,9 +406,21 @@ def align_to_world(
         conf_percentile: drop each sample's points below this percentile of confidence.
         conf_threshold: drop points with confidence below this value.
         workspace: ``[2, 3]`` or ``[B, 2, 3]`` world box (min corner, max corner) to crop to.
+        view_valid: ``[B, V]`` bool, the views that are there (None: all): a missing view (a lost camera)
+            contributes no points, and the pair that fixes the scale is chosen among the others; a row with
+            fewer than 2 gets :data:`FALLBACK_SCALE`. ``umeyama`` and ``per_view_consistency`` (analysis tools)
+            take no missing views.
     """
     B, V, h, w, _ = rec.points.shape
     dev, dt = rec.points.device, rec.points.dtype
+    if view_valid is not None:
+        if not isinstance(view_valid, Tensor) or view_valid.dtype != torch.bool or view_valid.shape != (B, V):
+            got = list(view_valid.shape) if isinstance(view_valid, Tensor) else type(view_valid).__name__
+            raise ValueError(f"view_valid must be a bool tensor [B, V] = [{B}, {V}]; got {got}")
+        if mode in ("umeyama", "per_view_consistency") and not rec.metric_world and not bool(view_valid.all()):
+            raise ValueError(f"align mode {mode!r} takes no missing views (view_valid all true); got "
+                             f"{int((~view_valid).sum())} missing; use mode='pair', 'known_poses' or 'depth_consistency'")
+        rec = replace(rec, valid=rec.valid & view_valid[:, :, None, None].to(rec.valid.device))
     s_view: Tensor | None = None
     if rec.metric_world:
         T = torch.eye(4, device=dev, dtype=dt).expand(B, 4, 4)
@@ -398,11 +431,14 @@ def align_to_world(
         if rec.depth is None or rec.intrinsics is None:
             raise ValueError(f"align mode {mode!r} needs a reconstruction with depth and intrinsics; got None")
         if mode == "known_poses":
-            T, s, pair = pair_transform(extrinsics, rec.T_model_cam)  # T reported; only s is used
+            T, s, pair = pair_transform(extrinsics, rec.T_model_cam, view_valid)  # T reported; only s is used
             s_view = s[:, None].expand(B, V)
         elif mode == "depth_consistency":  # the predicted poses only enter the reported T
-            pair = largest_baseline_pair(extrinsics)[0]
-            s = consistency_scale(rec.depth, rec.intrinsics, extrinsics, rec.valid, pair)
+            pair, real = largest_baseline_pair(extrinsics, view_valid)
+            two = ~_fewer_than_two(view_valid, real)
+            s = torch.full((B,), FALLBACK_SCALE, device=dev, dtype=dt)
+            if bool(two.any()):
+                s[two] = consistency_scale(rec.depth[two], rec.intrinsics[two], extrinsics[two], rec.valid[two], pair[two]).to(dt)
             s_view = s[:, None].expand(B, V)
             T = _pair_similarity(extrinsics, rec.T_model_cam, s, pair)
         else:
@@ -414,7 +450,7 @@ def align_to_world(
         pts = transform_points(extrinsics, cam.reshape(B, V, h * w, 3))
     else:  # a similarity from model to world, applied to every view's points
         if mode == "pair":
-            T, s, pair = pair_transform(extrinsics, rec.T_model_cam)
+            T, s, pair = pair_transform(extrinsics, rec.T_model_cam, view_valid)
         elif mode == "umeyama":
             T, s = umeyama_transform(extrinsics, rec.T_model_cam)
             pair = largest_baseline_pair(extrinsics)[0]

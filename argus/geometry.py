@@ -72,17 +72,23 @@ def camera_centers(T_world_cam: Tensor) -> Tensor:
     return T_world_cam[..., :3, 3]
 
 
-def largest_baseline_pair(T_world_cam: Tensor) -> tuple[Tensor, Tensor]:
+def largest_baseline_pair(T_world_cam: Tensor, valid: Tensor | None = None) -> tuple[Tensor, Tensor]:
     """Indices ``a, b [B]`` of the two cameras farthest apart, and that distance ``[B]``.
 
     Args:
         T_world_cam: ``[B, V, 4, 4]``, V >= 2.
+        valid: ``[B, V]`` bool, the views to choose among (None: all). A row with one valid view gets the pair
+            ``(a, a)`` at distance 0, a row with none ``(0, 0)`` at distance 0.
     """
     c = camera_centers(T_world_cam)
     B, V, _ = c.shape
-    d = torch.cdist(c.double(), c.double()).view(B, V * V)
+    d = torch.cdist(c.double(), c.double())
+    if valid is not None:
+        both = valid[:, :, None] & valid[:, None, :]
+        d = torch.where(both, d, torch.full_like(d, -1.0))
+    d = d.view(B, V * V)
     best = d.argmax(-1)
-    return torch.stack([best // V, best % V], dim=-1), d.gather(-1, best[:, None])[:, 0].to(c.dtype)
+    return torch.stack([best // V, best % V], dim=-1), d.gather(-1, best[:, None])[:, 0].clamp(min=0).to(c.dtype)
 
 
 def make_pose(R: Tensor, t: Tensor) -> Tensor:

@@ -16,7 +16,7 @@ from argus.geometry import pixel_rays
 from argus.reconstruction.base import Reconstruction
 from argus.render import DEFAULT_RADIUS_PX, DEFAULT_TEMPERATURE, splat
 
-__all__ = ["ARGUS", "ARGUSOutput", "FeatureEncoder", "validate_views"]
+__all__ = ["ARGUS", "ARGUSOutput", "FeatureEncoder", "validate_views", "missing_views"]
 
 
 class FeatureEncoder(nn.Module):
@@ -102,10 +102,32 @@ def validate_views(
     return images, intrinsics.to(images.dtype), extrinsics.to(images.dtype), None if depth is None else depth.to(images.dtype)
 
 
+def missing_views(images: Tensor, depth: Tensor | None = None) -> Tensor:
+    """``[..., V]`` bool: the views a lost camera left, an all-zero (black) image whose depth (if given) holds no
+    measurement (every value 0 or non-finite), the project's convention for a missing view.
+
+    Args: ``images [..., V, 3, H, W]`` (float or uint8), ``depth [..., V, H, W]`` metres or None.
+    """
+    black = ~images.flatten(-3).ne(0).any(-1)
+    if depth is None:
+        return black
+    return black & ~(torch.isfinite(depth) & (depth > 0)).flatten(-2).any(-1)
+
+
+def check_view_mask(valid: Tensor | None, B: int, V: int, device: torch.device) -> Tensor | None:
+    """``valid`` must be None or a bool ``[B, V]`` (True = the view is there); returned on ``device``."""
+    if valid is None:
+        return None
+    if not isinstance(valid, Tensor) or valid.dtype != torch.bool or tuple(valid.shape) != (B, V):
+        got = f"{valid.dtype} {list(valid.shape)}" if isinstance(valid, Tensor) else type(valid).__name__
+        raise ValueError(f"valid must be a bool tensor [B, V] = [{B}, {V}] (True: the view is there); got {got}")
+    return valid.to(device)
+
+
 class ARGUS(nn.Module):
     """Viewpoint-free observations: re-render multi-view RGB(-D) from one canonical camera.
 
-    ``forward(images, intrinsics, extrinsics, depth=None)`` runs
+    ``forward(images, intrinsics, extrinsics, depth=None, valid=None)`` runs
 
     1. ``reconstruction`` (frozen, eval, no gradients): per-view point maps in its own frame;
     2. :func:`argus.align.align_to_world`: equation 1's metric scale and the known extrinsics move
@@ -190,26 +212,33 @@ class ARGUS(nn.Module):
         f = F.grid_sample(f, g.to(f.dtype), mode="bilinear", padding_mode="border", align_corners=False)
         return f.unflatten(0, (B, V)).permute(0, 1, 3, 4, 2)
 
-    def forward(self, images: Tensor, intrinsics: Tensor, extrinsics: Tensor, depth: Tensor | None = None) -> ARGUSOutput:
+    def forward(self, images: Tensor, intrinsics: Tensor, extrinsics: Tensor, depth: Tensor | None = None,
+                valid: Tensor | None = None) -> ARGUSOutput:
         """
         Args:
             images: ``[B, V, 3, H, W]`` in [0, 1] (or uint8 ``[B, V, H, W, 3]``).
             intrinsics: ``[B, V, 3, 3]`` for the image size.
             extrinsics: ``[B, V, 4, 4]`` ``T_world_cam`` (robot base frame, OpenCV axes).
             depth: ``[B, V, H, W]`` metres, for backends that need it.
+            valid: ``[B, V]`` bool, False for a view that is missing (a lost camera: :func:`missing_views`); None:
+                all there. The render comes from the views that remain: a missing view contributes no points and
+                the alignment's scale pair is chosen among the others (:func:`argus.align.align_to_world`; a row
+                with fewer than 2 keeps :data:`argus.align.FALLBACK_SCALE`, a row with none renders empty).
         """
         # record_function labels let benchmarks/render.py attribute time to each stage.
         with record_function("argus.validate"):
             images, intrinsics, extrinsics, depth = validate_views(images, intrinsics, extrinsics, depth)
             if self.reconstruction.needs_depth and depth is None:
                 raise ValueError(f"depth must be given for {type(self.reconstruction).__name__} ([B, V, H, W] metres); got None")
+            valid = check_view_mask(valid, images.shape[0], images.shape[1], images.device)
         with record_function("argus.reconstruct"):
             rec = self.reconstruction(images, intrinsics, extrinsics, depth)
         if self.feature_encoder is not None:
             with record_function("argus.encode"):
                 rec.features = self._features_on_grid(images, intrinsics, rec.intrinsics, rec.points.shape[2:4])
         with record_function("argus.align"):
-            cloud = align_to_world(rec, extrinsics, self.align_mode, self.conf_percentile, self.conf_threshold, self.workspace)
+            cloud = align_to_world(rec, extrinsics, self.align_mode, self.conf_percentile, self.conf_threshold, self.workspace,
+                                   view_valid=valid)
         return self.render(cloud)
 
     def render(self, cloud: AlignedCloud) -> ARGUSOutput:

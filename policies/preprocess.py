@@ -216,30 +216,44 @@ class ArgusPreprocess(Preprocess):
     def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
         return {"canonical": (3 + self.features + int(self.append_mask), *self.canonical_size())}
 
+    def view_mask(self, batch: Mapping[str, Tensor], images: Tensor, depth: Tensor | None) -> Tensor:
+        """``[B, T, V]`` bool, False for a missing view (a lost camera: black image, no depth measurement,
+        :func:`argus.layer.missing_views`); the batch's depth is read for it even when the layer needs none."""
+        from argus.layer import missing_views
+
+        if depth is None and all(depth_key(c) in batch for c in self.cameras):
+            depth = gather_views(batch, self.cameras, calibration=False, depth=True, where=f"preprocess={self.name}")["depth"]
+        return ~missing_views(images, depth)
+
     def run_layer(self, batch: Mapping[str, Tensor]):
-        """The layer's output for every (b, t): fields ``[B*T, ...]``; also returns (B, T)."""
+        """The layer's output for every (b, t): fields ``[B*T, ...]``; also returns (B, T). Missing views (a lost
+        camera) are passed to the layer as ``valid`` (:meth:`view_mask`): it renders from the others."""
         v = gather_views(batch, self.cameras, calibration=True, depth=self.use_depth, where=f"preprocess={self.name}")
         img = v["images"]
         B, T, V = img.shape[:3]
         flat = lambda x: None if x is None else x.flatten(0, 1)  # noqa: E731
+        valid = self.view_mask(batch, img, v["depth"])
         with torch.set_grad_enabled(torch.is_grad_enabled() and self.trainable):
-            out = self.layer(flat(img), flat(v["K"]), flat(v["T_world_cam"]), depth=flat(v["depth"]))
+            out = self.layer(flat(img), flat(v["K"]), flat(v["T_world_cam"]), depth=flat(v["depth"]), valid=flat(valid))
         return out, B, T
 
     def aligned_cloud(self, images: Tensor, K: Tensor, T_world_cam: Tensor, depth: Tensor | None):
         """ARGUS's metric, world-frame cloud without the canonical render (reconstruction + alignment).
 
         Args: ``images [B, V, 3, H, W]``, ``K [B, V, 3, 3]``, ``T_world_cam [B, V, 4, 4]``, ``depth [B, V, H, W]``.
-        Returns an :class:`argus.align.AlignedCloud` (``points [B, N, 3]``, ``mask [B, N]``, ``colors``).
+        Returns an :class:`argus.align.AlignedCloud` (``points [B, N, 3]``, ``mask [B, N]``, ``colors``); a
+        missing view (black, no depth: :func:`argus.layer.missing_views`) contributes no points.
         """
         from argus.align import align_to_world
-        from argus.layer import validate_views
+        from argus.layer import missing_views, validate_views
 
         L = self.layer
+        valid = ~missing_views(images, depth)
         images, K, T_world_cam, depth = validate_views(images, K, T_world_cam, depth if self.use_depth else None)
         with torch.no_grad():
             rec = L.reconstruction(images, K, T_world_cam, depth)
-            return align_to_world(rec, T_world_cam, L.align_mode, L.conf_percentile, L.conf_threshold, L.workspace)
+            return align_to_world(rec, T_world_cam, L.align_mode, L.conf_percentile, L.conf_threshold, L.workspace,
+                                  view_valid=valid)
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
         if PRECOMPUTED_VIEWS in batch:  # training on views rendered once (policies.data.precompute_views)
