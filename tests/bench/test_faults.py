@@ -276,3 +276,25 @@ def test_level_zero_is_a_clean_run_and_faults_reach_the_policy(tmp_path):
             assert t == len(seen) > 0
     assert clean.fault == {"name": "none", "level": 0, "severity": None}
     env.close()
+
+
+def test_eval_config_picks_the_entry_and_the_expert_runs_under_it(tmp_path):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from argus_bench.evaluate import REPO
+    from policies.evaluation import evaluate_checkpoint
+
+    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+        assert OmegaConf.to_container(compose("eval").fault) == _config("none")
+        cfg = OmegaConf.to_container(compose("eval", overrides=["fault=extrinsic", "fault.severity=3", "expert=true", "env.task=pick_place",
+                                                                f"out_dir={tmp_path}", "env.image_size=32", "env.regions=[b]",
+                                                                "env.episodes_per_region=1", "env.max_steps=2", "progress=false"]))
+        train = compose("train", overrides=["fault@final_eval.fault=dropout", "final_eval.fault.severity=2"])
+        assert fault_from_config(OmegaConf.to_container(train.final_eval.fault)).record()["severity"] == {"fraction": 1.0}
+        assert compose("train").final_eval.fault.name == "none"
+    assert fault_from_config(cfg["fault"]).severity == LEVELS["extrinsic"][2]
+    res = evaluate_checkpoint(cfg)
+    assert res.fault == {"name": "extrinsic", "level": 3, "severity": {"translation_cm": 2.0, "rotation_deg": 2.0}}
+    with pytest.raises(ValueError, match=r"fault.severity must be in 0..4"):
+        evaluate_checkpoint({**cfg, "fault": {**cfg["fault"], "severity": 9}})
