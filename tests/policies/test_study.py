@@ -26,6 +26,11 @@ OLD_ROWS = {
     "dp_kyc_zero_stem": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra"),  # new in issue 23: no old runs
     "dp_kyc_zero_stem_absolute": ("policy=dp", "preprocess=kyc", "policy.stem_init=zero_extra", "policy.action_mode=absolute"),
     "dp_argus_erase": ("policy=dp", "preprocess=argus", "policy.augment_erase=0.5"),  # new in issue 23
+    "dp_argus_robust": ("policy=dp", "preprocess=argus", "precompute_views=false",  # new: the faults as augmentation
+                        "preprocess._target_=policies.robust.RobustArgusPreprocess",
+                        "+preprocess.augment={p_extrinsic:0.5,extrinsic:[{translation_cm:0.5,rotation_deg:0.5},"
+                        "{translation_cm:1.0,rotation_deg:1.0},{translation_cm:2.0,rotation_deg:2.0}],p_depth:0.5,"
+                        "depth:[{noise:1,holes:0.01},{noise:2,holes:0.02},{noise:4,holes:0.05}],sensor:{}}"),
     "dp_argus_obs2": ("policy=dp", "preprocess=argus", "policy.n_obs_steps=2"),  # new in issue 23
     "dp_argus_fill": ("policy=dp", "preprocess=argus", "+preprocess.layer.fill_gaps=true", "+preprocess.layer.max_radius=2.0"),
     "dp_argus_crop": ("policy=dp", "preprocess=argus", "dataset.canonical.crop_ratio=0.9"),  # issue 22: Meta-World's old recipe
