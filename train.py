@@ -38,6 +38,15 @@ def main(cfg: DictConfig) -> float | None:
 
     if cfg.get("torch_threads"):
         torch.set_num_threads(int(cfg.torch_threads))
+    if cfg.get("final_eval") is not None:  # the results file records what the run was composed from (study.protocol)
+        from hydra.core.hydra_config import HydraConfig
+        from omegaconf import open_dict
+
+        from policies.provenance import recipe_record
+
+        hc = HydraConfig.get()
+        with open_dict(cfg):
+            cfg.final_eval.recipe = recipe_record(hc.runtime.choices, list(hc.overrides.task))
     try:
         out = train(cfg)
     except ValueError as e:  # bad input / config: one clear line, no traceback maze

@@ -16,9 +16,11 @@ Any benchmark env with the tabletop's surface (``task_name``, ``max_episode_step
 ``task.is_success()``, ``camera_poses``, ``reset(options={"cameras", "object_seed", "camera_seed"})``) runs
 here; :func:`argus_bench.make_env` builds the task's.
 
-For every region (a)-(e) and every object configuration k < K the environment is reset with the
-same object layout k (shared across regions) and a camera pair drawn from the region; seeds are
-disjoint from the training demonstrations', so evaluation cameras are never training cameras.
+For every region (a)-(e) and every object configuration k < K the environment is reset with an
+object layout and a camera pair drawn from the region (:func:`eval_seeds`: in the ``shared`` family,
+the default, layout k is the same in every region; in the protocol's ``sealed`` family each region has
+its own); seeds are disjoint from the training demonstrations', so evaluation cameras are never
+training cameras.
 ``policy.reset()`` (or ``policy.reset(seeds=[...])``, one seed per row) is called right after the
 environments of a wave are reset.
 """
@@ -59,10 +61,24 @@ MAX_ENVS = 50
 EVAL_TAG = 104729
 """Mixed into evaluation seeds so they never coincide with the demonstrations' seeds."""
 
+SEALED_TAG = 1299709
+"""Mixed into the sealed family's seeds (:func:`eval_seeds`): a stream apart from the shared family's and the demonstrations'."""
 
-def check_plan(regions: Sequence[str], episodes_per_region: int, seed: int, max_steps: int | None = None) -> None:
+LAYOUTS = ("shared", "sealed")
+"""Layout families :func:`eval_seeds` draws from. ``shared``: the families every cell before the protocol was scored on
+(``seed`` 0 = the reported layouts, 1 = validation), one object layout k reused in every region. ``sealed``: the
+protocol's, an object layout of its own per (region, k), from a stream no earlier result or demonstration touched."""
+
+SEALED_EPISODES = 30
+"""Layouts per region of a protocol cell's final evaluation (the sealed family)."""
+
+
+def check_plan(regions: Sequence[str], episodes_per_region: int, seed: int, max_steps: int | None = None,
+               layouts: str = "shared") -> None:
     """The evaluation plan's arguments, checked before any environment is built (``ValueError`` naming the first
     that is wrong)."""
+    if layouts not in LAYOUTS:
+        raise ValueError(f"layouts must be one of {list(LAYOUTS)}; got {layouts!r}")
     unknown = [r for r in regions if r not in EVAL_CAMERAS]
     if unknown or not regions:
         raise ValueError(f"regions must be a non-empty subset of {list(EVAL_CAMERAS)}; got {list(regions)}")
@@ -74,10 +90,23 @@ def check_plan(regions: Sequence[str], episodes_per_region: int, seed: int, max_
         raise ValueError(f"max_steps must be >= 1 or None (the task's step limit); got {max_steps}")
 
 
-def eval_seeds(seed: int, region: str, k: int) -> tuple[int, int]:
-    """(object_seed, camera_seed) of evaluation episode k in ``region``."""
-    obj = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k)]).generate_state(1)[0])
-    cam = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k), *map(ord, region)]).generate_state(1)[0])
+def eval_seeds(seed: int, region: str, k: int, layouts: str = "shared") -> tuple[int, int]:
+    """(object_seed, camera_seed) of evaluation episode k in ``region`` of the layout family ``layouts``
+    (:data:`LAYOUTS`).
+
+    ``shared``: the object seed ignores the region (layout k is the same in every region; the results before the
+    protocol). ``sealed``: both seeds depend on (region, k), drawn under :data:`SEALED_TAG` (``seed`` still picks a
+    family within it), so no region repeats another's layouts and none is a shared family's or a demonstration's.
+    """
+    if layouts == "shared":
+        obj = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k)]).generate_state(1)[0])
+        cam = int(np.random.SeedSequence([int(seed), EVAL_TAG, int(k), *map(ord, region)]).generate_state(1)[0])
+        return obj, cam
+    if layouts != "sealed":
+        raise ValueError(f"layouts must be one of {list(LAYOUTS)}; got {layouts!r}")
+    # role 1 = objects, 2 = cameras: the two streams of one episode never coincide
+    obj = int(np.random.SeedSequence([int(seed), SEALED_TAG, 1, int(k), *map(ord, region)]).generate_state(1)[0])
+    cam = int(np.random.SeedSequence([int(seed), SEALED_TAG, 2, int(k), *map(ord, region)]).generate_state(1)[0])
     return obj, cam
 
 
@@ -192,6 +221,7 @@ class EvalResult:
     episodes: list[dict[str, Any]] = field(default_factory=list)
     videos: list[str] = field(default_factory=list)
     timing: dict[str, Any] = field(default_factory=dict)
+    layouts: str = "shared"  # the layout family (:data:`LAYOUTS`); files written before it existed hold the shared one
 
     @property
     def regions(self) -> list[str]:
@@ -302,6 +332,7 @@ def evaluate_policy(
     num_envs: int | None = None,
     progress: bool = True,
     meta: dict[str, Any] | None = None,
+    layouts: str = "shared",
 ) -> EvalResult:
     """Run ``policy`` over ``regions`` x ``episodes_per_region`` object configurations, batched.
 
@@ -322,14 +353,15 @@ def evaluate_policy(
     ``num_envs`` is its length), e.g. to give a privileged policy access. ``meta`` is stored with
     the timing in ``results.json`` (checkpoint, step, training time, machine; callers pass its paths
     through :func:`portable_path`). The ``videos`` are recorded by :func:`portable_path` with the
-    run folder ``out_dir/..`` as ``run_dir`` (``final_eval``: the training run), never absolute.
+    run folder ``out_dir/..`` as ``run_dir`` (``final_eval``: the training run), never absolute. ``layouts``: the
+    layout family (:func:`eval_seeds`), recorded in the result.
     """
     from tqdm import tqdm
 
-    check_plan(regions, episodes_per_region, seed, max_steps)
+    check_plan(regions, episodes_per_region, seed, max_steps, layouts)
     if not (callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "reset", None))):
         raise ValueError(f"policy must have select_action(observation) and reset(); got {type(policy).__name__}")
-    plan = [(r, k, *eval_seeds(seed, r, k)) for r in regions for k in range(episodes_per_region)]
+    plan = [(r, k, *eval_seeds(seed, r, k, layouts)) for r in regions for k in range(episodes_per_region)]
     given = [] if env is None else (list(env) if isinstance(env, (list, tuple)) else [env])
     if given and num_envs is not None and num_envs != len(given):
         raise ValueError(f"num_envs must match the {len(given)} environment(s) passed as env; got {num_envs}")
@@ -408,7 +440,7 @@ def evaluate_policy(
     timing["num_envs"] = n_envs
     timing["env_steps_per_s"] = timing["env_steps"] / max(timing["seconds"], 1e-9)
     timing.update(meta or {})  # what produced the result (checkpoint, step, training time, machine)
-    result = EvalResult(task, method, episodes_per_region, successes, episodes, videos, timing)
+    result = EvalResult(task, method, episodes_per_region, successes, episodes, videos, timing, layouts)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(result.to_json(), out / "results.json")

@@ -1,6 +1,7 @@
 # python eval.py checkpoint=<run>/checkpoints/last.pt [env.episodes_per_region=10] [env.regions=[a,b]] [env.seed=1]
 # python eval.py expert=true env.task=pick_place [env.image_size=64]   # the scripted expert through the same loop
 # env.seed picks a family of layouts and cameras: 1 = validation (choose hyper-parameters), 0 = the reported one.
+# env.layouts=sealed: the protocol's family instead (each region its own layouts; python -m study run layouts=sealed).
 defaults:
   - paths: default
   - env: bench

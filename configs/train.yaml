@@ -36,6 +36,8 @@ final_eval:                     # after the last step: eval.py on last.pt (EMA),
   regions: [fixed, a, b, c, d, e]   # the training cameras (a diagnostic) and the paper's five regions
   episodes_per_region: 10
   seed: 0                       # 0 = the reported layouts; 1 = validation
+  layouts: shared               # the layout family (argus_bench.evaluate.LAYOUTS): shared | sealed (the protocol's, 30 per region)
+  recipe: null                  # set by train.py: the experiment, row and extra overrides, recorded in the results file
   publish: false                # also write <paths.results_dir>/<task>/<regime>/<method>/seed<S>.json (the study's cell)
   results_file: null            # or write it here
   lock: null                    # a file: evaluations holding it take turns (python -m study run passes one)

@@ -109,6 +109,7 @@ def run_benchmark(policy: nn.Module, env_cfg: Mapping[str, Any], image_size: int
         max_steps=env_cfg.get("max_steps"), method=method, canonical_view=canonical_view_fn(policy), out_dir=out_dir,
         videos_per_region=int(env_cfg.get("videos_per_region", 1)), device=device, progress=progress,
         num_envs=env_cfg.get("num_envs"), meta={"machine": machine(), "software": software(), **portable_meta(meta or {}, out_dir)},
+        layouts=str(env_cfg.get("layouts") or "shared"),  # protocol hook: the layout family (argus_bench.evaluate.LAYOUTS)
     )
 
 
@@ -135,7 +136,8 @@ def evaluate_expert(cfg: Mapping[str, Any]):
     from argus_bench.evaluate import MAX_ENVS, ExpertPolicy, check_plan
 
     env_cfg = cfg["env"]
-    check_plan(list(env_cfg["regions"]), int(env_cfg["episodes_per_region"]), int(env_cfg["seed"]), env_cfg.get("max_steps"))
+    layouts = str(env_cfg.get("layouts") or "shared")
+    check_plan(list(env_cfg["regions"]), int(env_cfg["episodes_per_region"]), int(env_cfg["seed"]), env_cfg.get("max_steps"), layouts)
     n = int(env_cfg.get("num_envs") or min(MAX_ENVS, len(env_cfg["regions"]) * int(env_cfg["episodes_per_region"])))
     size = 128 if env_cfg.get("image_size") is None else int(env_cfg["image_size"])
     envs = [make_env(str(env_cfg["task"]), image_size=size) for _ in range(n)]
@@ -147,7 +149,7 @@ def evaluate_expert(cfg: Mapping[str, Any]):
             episodes_per_region=int(env_cfg["episodes_per_region"]), seed=int(env_cfg["seed"]),
             max_steps=env_cfg.get("max_steps"), method=str(cfg.get("method") or "expert"), out_dir=cfg["out_dir"],
             videos_per_region=int(env_cfg.get("videos_per_region", 1)), env=envs, progress=bool(cfg.get("progress", True)),
-            meta={"machine": machine(), "software": software(), "eval_seed": int(env_cfg["seed"])})
+            meta={"machine": machine(), "software": software(), "eval_seed": int(env_cfg["seed"])}, layouts=layouts)
     finally:
         for e in envs:
             e.close()
@@ -246,7 +248,7 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     method = cfg.get("method") or train_cfg.get("task_name") or "policy"
     log.info("evaluating %s (step %d) on %s", cfg["checkpoint"], ckpt["step"], cfg["env"]["task"])
     meta = {"checkpoint": str(cfg["checkpoint"]), "step": int(ckpt["step"]), "train_seconds": ckpt.get("train_seconds"),
-            "commit": ckpt.get("commit"), "eval_commit": code_version(),
+            "commit": ckpt.get("commit"), "dirty": ckpt.get("dirty"), "eval_commit": code_version(),
             "passes": (ckpt["samples_seen"] / ckpt["dataset_frames"]) if ckpt.get("dataset_frames") else None,
             "config_hash": ckpt.get("config_hash") or (config_hash(train_cfg) if train_cfg else None),
             "train_task": train_cfg.get("task_name"), "train_seed": train_cfg.get("seed"),
@@ -325,10 +327,12 @@ def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
 
     c = OmegaConf.to_container(cfg, resolve=True)
     fe, method = c["final_eval"], c.get("method") or c.get("task_name") or "policy"
-    env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed") if fe.get(k) is not None}}
+    env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed", "layouts") if fe.get(k) is not None}}
     with exclusive(fe.get("lock")):
         res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
                                    "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True))})
+    if fe.get("recipe") is not None:  # protocol hook: what train.py was composed from (train.py's recipe_record)
+        res.timing["recipe"] = fe["recipe"]
     dest = fe.get("results_file")
     if dest is None and fe.get("publish"):
         dest = cell_path(c["paths"]["results_dir"], c["dataset"]["task"], c["dataset"]["regime"], method, int(c["seed"]))

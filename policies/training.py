@@ -194,7 +194,7 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
                 "signature": signature,
                 "config": OmegaConf.to_container(cfg, resolve=True), "run_id": getattr(logger, "run_id", None),
                 "train_seconds": train_seconds + time.perf_counter() - t0,  # wall time in the loop, over resumes
-                "commit": commit, "config_hash": config_hash(OmegaConf.to_container(cfg, resolve=True)),
+                "commit": commit, "dirty": dirty, "config_hash": config_hash(OmegaConf.to_container(cfg, resolve=True)),
                 "dataset_frames": len(dataset), "samples_seen": step * bs * dist.world_size,
             }
             if dist.enabled:
@@ -205,7 +205,11 @@ def _train(cfg: DictConfig, dist: Dist, device: torch.device, steps: int, tqdm) 
                 atomic_torch_save({k: v for k, v in ck.items() if k not in ("optimizer", "scheduler", "rng", "rng_per_rank")}, keep)
         dist.barrier()
 
-    commit = (ckpt.get("commit") if resume_from is not None else None) or code_version()  # the code that began the run
+    now = code_version()
+    commit = (ckpt.get("commit") if resume_from is not None else None) or now  # the code that began the run
+    # protocol hook: True unless one clean commit ran the whole run (uncommitted edits, or a resume under other code)
+    dirty = (bool(ckpt.get("dirty", True)) if resume_from is not None else False) or commit is None \
+        or commit.endswith("+dirty") or now != commit
     epoch, batch_in_epoch, it = loader(epoch, batch_in_epoch)
     policy.train()
     losses: list[float] = []

@@ -2,7 +2,7 @@
 
     python -m study run [benchmark=tabletop|metaworld] [tasks=<the benchmark's study tasks>] [regimes=fixed,diverse]
         [methods=<the rows with default: true>] [seeds=0] [jobs=1] [experiment=cpu] [demos=25,50,100]
-        [runs_dir=outputs/study] [results_dir=results] [dry_run=true] [-- <more train.py overrides>]
+        [runs_dir=outputs/study] [results_dir=results] [layouts=shared|sealed] [dry_run=true] [-- <more train.py overrides>]
     python -m study run curves [same grid arguments] [regions=fixed] [steps=1500,2000]
                                                        # learning curves: every kept checkpoint evaluated
     python -m study report                             # docs/results.md + chart (+ learning curves) from the cell files
@@ -20,6 +20,11 @@ the file the tables are made from; commit it.
 - ``benchmark=metaworld``: the Meta-World grid (tasks default to :data:`argus_bench.STUDY_TASKS` ``["metaworld"]``,
   the five tasks of the study); every task runs the one recipe, ``experiment=cpu`` -> ``cpu_metaworld``.
 
+- ``layouts=sealed``: the protocol's cells (:mod:`study.protocol`): the final evaluation scores the sealed layout
+  family, 30 layouts per region (training cameras and (a)-(e)), and the cell lives apart, in
+  ``<results_dir>/sealed/[metaworld/]<task>/<regime>/<method>/seed<S>.json`` (runs in ``<runs_dir>/sealed/...``): an
+  exploratory cell's file neither stands in for it nor is written over. Extra overrides (after ``--``) make the cell
+  exploratory in the report (its recorded recipe is no longer the protocol's).
 - A cell whose results file exists is skipped; a killed cell resumes exactly from its last
   checkpoint (``resume=true``) the next time the study runs.
 - The datasets of the grid are generated first, one at a time, so parallel cells (``jobs=2`` on
@@ -49,8 +54,10 @@ from pathlib import Path
 
 from argus.cli import HELP, parse_kv, run, to_bool, to_int, to_list
 from argus_bench import BENCHMARK_TASKS, STUDY_TASKS, benchmark_of
-from policies.evaluation import benchmark_dir, cell_path
+from argus_bench.evaluate import SEALED_EPISODES
+from policies.evaluation import benchmark_dir
 from study.paths import config_dir, eval_script, train_script
+from study.protocol import family_cell_path, family_dir
 from study.rows import StudyRow, default_methods, rows
 
 log = logging.getLogger("argus.study")
@@ -65,6 +72,7 @@ class StudyCell:
     method: str
     seed: int
     demos: int | None = None  # None: the experiment's dataset; N: a dataset of N demonstrations (efficiency)
+    layouts: str = "shared"  # the final evaluation's layout family; sealed: the protocol's, filed under <results>/sealed/
 
     @property
     def label(self) -> str:
@@ -72,10 +80,18 @@ class StudyCell:
         return self.regime if self.demos is None else f"{self.regime}-{self.demos}demos"
 
     def results_file(self, results_dir: str | Path) -> Path:
-        return cell_path(results_dir, self.task, self.label, self.method, self.seed)
+        return family_cell_path(results_dir, self.task, self.label, self.method, self.seed, self.layouts)
 
     def run_dir(self, runs_dir: str | Path) -> Path:
-        return Path(runs_dir) / benchmark_dir(self.task) / self.task / self.label / self.method / f"seed{self.seed}"
+        return (Path(runs_dir) / family_dir(self.layouts) / benchmark_dir(self.task) / self.task / self.label / self.method
+                / f"seed{self.seed}")
+
+    def eval_overrides(self) -> list[str]:
+        """The final evaluation's plan beyond train.yaml's: the sealed family's layouts, 30 per region (the
+        training cameras and (a)-(e), as every cell)."""
+        if self.layouts == "shared":
+            return []
+        return [f"final_eval.layouts={self.layouts}", f"final_eval.episodes_per_region={SEALED_EPISODES}"]
 
     @property
     def benchmark(self) -> str:
@@ -103,7 +119,8 @@ class StudyCell:
         resume = ["resume=true"] if (run / "checkpoints" / "last.pt").exists() else []
         return [sys.executable, str(train_script()), f"experiment={self.experiment(experiment)}", f"row={self.method}",
                 f"dataset.task={self.task}", f"dataset.regime={self.regime}", *self.dataset_overrides(experiment), f"seed={self.seed}",
-                f"method={self.method}", "final_eval.enabled=true", f"final_eval.results_file={self.results_file(results_dir)}",
+                f"method={self.method}", "final_eval.enabled=true", *self.eval_overrides(),
+                f"final_eval.results_file={self.results_file(results_dir)}",
                 f"final_eval.lock={Path(runs_dir) / 'final_eval.lock'}",  # cells side by side evaluate in turn (memory)
                 f"hydra.run.dir={run}", "progress=false", *resume, *extra]
 
@@ -119,10 +136,11 @@ def experiment_dataset_root(experiment: str, task: str, regime: str) -> str:
 
 
 def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], seeds: Sequence[int],
-         demos: Sequence[int | None] = (None,), benchmark: str = "tabletop") -> list[StudyCell]:
+         demos: Sequence[int | None] = (None,), benchmark: str = "tabletop", layouts: str = "shared") -> list[StudyCell]:
     """The cells, seed-major (all methods of seed 0 first: a partial study is a complete table);
     ``demos``: dataset sizes (None = the experiment's own), for the success-vs-demonstrations curve;
-    ``tasks`` must be ``benchmark``'s."""
+    ``tasks`` must be ``benchmark``'s; ``layouts``: the final evaluations' layout family (:func:`study.protocol.family_dir`)."""
+    family_dir(layouts)  # ValueError for an unknown family
     if benchmark not in BENCHMARK_TASKS:
         raise ValueError(f"benchmark must be one of {sorted(BENCHMARK_TASKS)}; got {benchmark!r}")
     bad = [d for d in demos if d is not None and int(d) < 1]
@@ -138,7 +156,7 @@ def grid(tasks: Sequence[str], regimes: Sequence[str], methods: Sequence[str], s
         if bad:
             raise ValueError(f"{name} must be among {sorted(ok)}" + (f" (benchmark={benchmark})" if name == "tasks" else "")
                              + f"; got {bad}")
-    return [StudyCell(t, r, m, int(s), None if d is None else int(d))
+    return [StudyCell(t, r, m, int(s), None if d is None else int(d), layouts)
             for s in seeds for d in demos for t in tasks for r in regimes for m in methods]
 
 
@@ -242,7 +260,8 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
         c, step, ck, scored = item
         dest = curve_file(results_dir, c, step)
         cmd = [sys.executable, str(eval_script()), f"checkpoint={ck}", f"env.regions=[{','.join(scored)}]",
-               f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"method={c.method}", f"results_file={dest}",
+               f"env.episodes_per_region={episodes_per_region}", "env.seed=0", f"env.layouts={c.layouts}", f"method={c.method}",
+               f"results_file={dest}",
                "env.videos_per_region=0", "progress=false", f"hydra.run.dir={c.run_dir(runs_dir) / 'eval_curve' / ck.stem}"]
         if dry_run:
             print(shlex.join(cmd))
@@ -259,7 +278,7 @@ def run_curves(cells: Sequence[StudyCell], runs_dir: str | Path = "outputs/study
 
 def _parse(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
     own = {"benchmark": "tabletop", "tasks": "", "regimes": "fixed,diverse", "methods": ",".join(default_methods()), "seeds": "0", "demos": "", "jobs": "1",
-           "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false",
+           "experiment": "cpu", "runs_dir": "outputs/study", "results_dir": "results", "dry_run": "false", "layouts": "shared",
            "regions": "", "steps": ""}
     argv = list(argv)
     extra: list[str] = []
@@ -288,7 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if bench not in STUDY_TASKS:
             raise ValueError(f"benchmark must be one of {sorted(STUDY_TASKS)}; got {bench!r}")
         tasks = to_list("tasks", own["tasks"]) or list(STUDY_TASKS[bench])
-        cells = grid(tasks, *(to_list(k, own[k]) for k in ("regimes", "methods")), seeds, demos, benchmark=bench)
+        cells = grid(tasks, *(to_list(k, own[k]) for k in ("regimes", "methods")), seeds, demos, benchmark=bench,
+                     layouts=own["layouts"])
         regions, steps = to_list("regions", own["regions"]) or None, to_list("steps", own["steps"], int) or None
         if not curves and (regions or steps):
             raise ValueError(f"regions= and steps= belong to 'study run curves'; got regions={own['regions']!r} "

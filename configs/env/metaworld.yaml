@@ -5,6 +5,7 @@ task: ${oc.select:dataset.task,pick-place-v3}
 regions: [a, b, c, d, e]
 episodes_per_region: 10
 seed: 0
+layouts: shared                 # the layout family (argus_bench.evaluate.LAYOUTS): shared (every result so far) | sealed (the protocol's)
 image_size: null                # null: the training images' size (the expert: 128)
 max_steps: null                 # null: the task's episode cap (argus_bench.metaworld.tasks.MAX_EPISODE_STEPS)
 videos_per_region: 1
