@@ -6,7 +6,8 @@ the row's head and preprocessing, sets its own overrides and its name (``method`
 beyond training: its table ``label``, its ``order`` in the tables, its ``head`` (the recipe it trains with:
 ``experiment=<experiment>`` for ``dp``, ``<experiment>_<head>`` otherwise, e.g. ``cpu_dda``) and whether it
 is in the grid's ``default`` methods, and whether the study's bar chart shows it (``chart``, default true:
-ablations and diagnoses stay in the tables). Adding a row = adding a file.
+ablations and diagnoses stay in the tables), and what it ``reads`` at test time (the protocol tables' labels).
+Adding a row = adding a file.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 
 from study.paths import config_dir
 
-__all__ = ["StudyRow", "default_methods", "label", "load_rows", "order_key", "rows"]
+__all__ = ["StudyRow", "default_methods", "label", "load_rows", "order_key", "reads_label", "rows"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class StudyRow:
     default: bool
     path: Path
     chart: bool = True
+    reads: str | None = None  # what the head reads at test time ("sensor depth", "RGB only", "RGB + calibration")
 
     def experiment(self, base: str = "cpu") -> str:
         """The recipe the row trains with: ``base`` for DP, else ``<base>_<head>`` (``cpu_dda``)."""
@@ -53,7 +55,7 @@ def load_rows(directory: str | Path) -> dict[str, StudyRow]:
         if missing:
             raise ValueError(f"{p}: row: must give label, order and head; missing {missing}")
         out.append(StudyRow(p.stem, str(meta.label), int(meta.order), str(meta.head), bool(meta.get("default", False)), p,
-                             bool(meta.get("chart", True))))
+                             bool(meta.get("chart", True)), None if meta.get("reads") is None else str(meta.reads)))
     if not out:
         raise ValueError(f"directory must hold the study rows (<name>.yaml); got none in {str(directory)!r}")
     return {r.name: r for r in sorted(out, key=lambda r: (r.order, r.name))}
@@ -78,6 +80,13 @@ def label(method: str) -> str:
     """A method's table label (the name itself for a results directory with no row file)."""
     r = rows().get(method)
     return r.label if r is not None else method
+
+
+def reads_label(method: str) -> str:
+    """A method's label with what it reads: ``DP + ARGUS (canonical view); reads sensor depth`` (the label alone
+    for a row that does not say)."""
+    r = rows().get(method)
+    return label(method) if r is None or r.reads is None else f"{r.label}; reads {r.reads}"
 
 
 def order_key(method: str) -> tuple[int, int, str]:

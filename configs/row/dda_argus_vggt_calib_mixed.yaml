@@ -14,6 +14,7 @@ reconstruction:                 # the calibration-conditioned benchmark VGGT, in
   image_width: null
 row:                            # read by study/ (grid and tables), not by training
   label: "3D Diffuser Actor on ARGUS's cloud from RGB + calibration (calibrated VGGT)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 92
   head: dda                     # recipe: experiment=<experiment>_dda (cpu_dda)
   default: false

@@ -9,6 +9,7 @@ defaults:
 method: dda_none
 row:                            # read by study/ (grid and tables), not by training
   label: "3D Diffuser Actor on sensor depth"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 100
   head: dda                     # recipe: experiment=<experiment>_dda (cpu_dda)
   default: false

@@ -9,6 +9,7 @@ defaults:
 method: dp_argus
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS (canonical view)"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 10
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: true

@@ -16,6 +16,7 @@ dataset:
     crop_ratio: 0.9
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS, random crop (Meta-World's previous recipe)"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 12
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -13,6 +13,7 @@ policy:
   augment_erase: 0.5
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS, coverage erasing (ablation)"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 45
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

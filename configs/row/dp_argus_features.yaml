@@ -11,6 +11,7 @@ preprocess:
   features: 8                   # a learned FeatureEncoder's 8 channels splatted beside RGB
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS + learned features (end to end)"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 30
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

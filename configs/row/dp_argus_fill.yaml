@@ -19,6 +19,7 @@ preprocess:
     max_radius: 2.0
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS, gap-filling footprints"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 11
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false                # Meta-World: 70% against dp_argus' 74% on pick-place-v3's validation layouts: not in its recipe

@@ -11,6 +11,7 @@ canonical:
   learnable: true               # the canonical camera's pose trained by the policy loss
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS, learned canonical camera"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 40
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

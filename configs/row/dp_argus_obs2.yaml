@@ -14,6 +14,7 @@ policy:
   n_obs_steps: 2
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS, two observation steps (ablation)"
+  reads: "sensor depth"         # what the head reads at test time (the protocol tables say it)
   order: 46
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -13,6 +13,7 @@ reconstruction:                 # the benchmark's own VGGT (make vggt-bench), in
   image_width: null
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS from RGB only (benchmark VGGT)"
+  reads: "RGB only"             # what the head reads at test time (the protocol tables say it)
   order: 20
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

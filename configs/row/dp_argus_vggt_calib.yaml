@@ -15,6 +15,7 @@ reconstruction:                 # the calibration-conditioned benchmark VGGT, in
   image_width: null
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS from RGB + calibration (calibrated benchmark VGGT)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 21
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -14,6 +14,7 @@ reconstruction:                 # the calibration-conditioned benchmark VGGT, in
   image_width: null
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + ARGUS from RGB + calibration (calibrated VGGT, band + region pairs)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 22
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

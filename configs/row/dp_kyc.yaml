@@ -11,6 +11,7 @@ defaults:
 method: dp_kyc
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC, first version (rays x 1, relative actions)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 60
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -11,6 +11,7 @@ policy:
   action_mode: absolute         # KYC's rays with DP's actions
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC rays, absolute actions (diagnosis)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 70
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -16,6 +16,7 @@ policy:
   action_mode: absolute
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC (Plücker rays x 0.1, absolute actions)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 59
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: true

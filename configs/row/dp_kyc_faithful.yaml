@@ -16,6 +16,7 @@ policy:
   crop_mode: resized
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC as its code (shared encoder, per-sample resized crops)"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 62
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -17,6 +17,7 @@ policy:
   crop_mode: resized
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC as its code, rays x 0.1"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 63
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

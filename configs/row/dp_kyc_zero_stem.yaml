@@ -13,6 +13,7 @@ policy:
   stem_init: zero_extra
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC, ray weights zero at init"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 65
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

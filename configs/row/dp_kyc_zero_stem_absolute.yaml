@@ -14,6 +14,7 @@ policy:
   action_mode: absolute
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + KYC, ray weights zero at init, absolute actions"
+  reads: "RGB + calibration"    # what the head reads at test time (the protocol tables say it)
   order: 66
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: false

@@ -9,6 +9,7 @@ defaults:
 method: dp_none
 row:                            # read by study/ (grid and tables), not by training
   label: "DP (raw cameras)"
+  reads: "RGB only"             # what the head reads at test time (the protocol tables say it)
   order: 50
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: true

@@ -9,6 +9,7 @@ defaults:
 method: dp_vista_depth
 row:                            # read by study/ (grid and tables), not by training
   label: "DP + vista_depth (oracle-depth view augmentation)"
+  reads: "RGB only (sensor depth in training)"  # what the head reads at test time (the protocol tables say it)
   order: 80
   head: dp                      # recipe: experiment=<experiment> (cpu)
   default: true

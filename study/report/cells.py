@@ -7,7 +7,8 @@ Layout (written by ``train.py final_eval`` / ``python -m study run``; :func:`pol
     <results_dir>/<task>/<regime>-<N>demos/<method>/seed<S>.json        a cell on a dataset of N demonstrations
     <results_dir>/metaworld/<task>/...                                  the same files for a Meta-World task
 
-(the tabletop's tasks at the top level, other benchmarks' under their name: :func:`policies.evaluation.benchmark_dir`).
+(the tabletop's tasks at the top level, other benchmarks' under their name: :func:`policies.evaluation.benchmark_dir`);
+the protocol's sealed cells have the same layout under ``<results_dir>/sealed/`` (:func:`study.protocol.family_dir`).
 
 :func:`summarise` averages a method's cells over seeds (the rows of every table and chart); the curve and
 demonstration-count helpers turn the other two kinds of file into points.
@@ -26,10 +27,11 @@ from statistics import NormalDist
 import numpy as np
 
 from argus_bench import BENCHMARK_TASKS
-from argus_bench.evaluate import EvalResult
+from argus_bench.evaluate import LAYOUTS, EvalResult
 from argus_bench.tabletop.cameras import REGIONS
 from policies.evaluation import cell_path
 from study.paths import config_dir
+from study.protocol import family_dir
 from study.rows import order_key
 
 __all__ = ["BENCHMARK_LABELS", "Cell", "Curves", "MethodRow", "cell_path", "demos_points", "is_demos_regime", "load_cells", "load_curves",
@@ -61,19 +63,25 @@ class Cell:
 
 def _benchmark_globs(root: Path, tail: str) -> list[tuple[str, Path]]:
     """``(benchmark, file)`` for every ``<task>/<tail>`` under ``root`` (the tabletop) and under
-    ``root/<benchmark>/`` (the others); a top-level folder is a tabletop task only when it is not a benchmark's."""
-    out = [("tabletop", p) for p in sorted(root.glob(f"*/{tail}")) if p.relative_to(root).parts[0] not in BENCHMARK_TASKS]
+    ``root/<benchmark>/`` (the others); a top-level folder is a tabletop task only when it is neither a benchmark's
+    nor a layout family's (``sealed``: :func:`load_cells` ``layouts=``)."""
+    out = [("tabletop", p) for p in sorted(root.glob(f"*/{tail}"))
+           if p.relative_to(root).parts[0] not in BENCHMARK_TASKS and p.relative_to(root).parts[0] not in LAYOUTS]
     for bench in BENCHMARK_TASKS:
         if bench != "tabletop":
             out += [(bench, p) for p in sorted((root / bench).glob(f"*/{tail}"))]
     return out
 
 
-def load_cells(results_dir: str | Path) -> list[Cell]:
-    """Every cell file under ``results_dir`` (layout above), every benchmark; other files are ignored."""
+def load_cells(results_dir: str | Path, layouts: str | Sequence[str] = "shared") -> list[Cell]:
+    """Every cell file under ``results_dir`` (layout above), every benchmark, of the layout families ``layouts`` (one
+    or several; each family's folder: :func:`study.protocol.family_dir`); other files are ignored."""
     root = Path(results_dir)
     if not root.is_dir():
         raise ValueError(f"results_dir must be a directory of study results; got {str(root)!r}")
+    if not isinstance(layouts, str):
+        return [c for fam in layouts for c in load_cells(root, fam)]
+    root = root / family_dir(layouts)
     cells = []
     for bench, p in _benchmark_globs(root, "*/*/seed*.json"):
         m = _SEED_FILE.match(p.name)
