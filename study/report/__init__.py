@@ -3,6 +3,8 @@
 - :mod:`~study.report.cells`: the result-file layout and loading, seed averages, learning curves, demonstration counts;
 - :mod:`~study.report.tables`: the markdown (``docs/results.md``, the README headline, per-file and offset tables);
 - :mod:`~study.report.charts`: the bar chart, learning curves and success-vs-demonstrations figures;
+- :mod:`~study.report.protocol_tables`: the protocol section, from protocol cells only (:mod:`study.protocol`);
+- :mod:`~study.report.intervals`: its crossed bootstrap over seeds and layouts (paired differences and ratios);
 - :mod:`~study.report.readme`: the README's headline block between its markers;
 - :mod:`~study.report.reconstruction`: the RGB-only VGGT tables (checkpoint hash, scale error by rotation);
 - :mod:`~study.report.cli`: :func:`study_report` (all of it into ``docs/``) and the command line.

@@ -4,7 +4,6 @@ reproduced exactly, and the protocol's sealed family is new, per region and dete
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 from conftest import REPO, compose_train

@@ -208,3 +208,29 @@ def test_the_recipe_record_keeps_only_overrides_that_change_the_recipe():
     rec = recipe_record(hc.runtime.choices, list(hc.overrides.task))
     assert rec == {"experiment": "cpu_metaworld", "row": "dp_argus", "overrides": ["steps=100"]}
     assert json.loads(json.dumps(rec)) == rec
+
+
+def test_a_sealed_cell_trains_through_train_py_and_records_what_the_report_checks(bench_dataset_root, tmp_path):
+    """python -m study run layouts=sealed, end to end on a tiny run: the cell file is the sealed family's, scored on
+    its layouts, and records the recipe train.py was composed from (the extra overrides: not the protocol's), the
+    commit and its dirty flag."""
+    from study.grid import grid, run_study
+
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    extra = ["dataset=bench", f"dataset.root={bench_dataset_root}", "env=bench", "steps=2", "save_freq=2",
+             "dataset.canonical.image_size=[32,32]", "final_eval.regions=[fixed,a]", "final_eval.episodes_per_region=1",
+             "env.max_steps=2", "env.videos_per_region=0", "device=cpu"]
+    cells = grid(["pick_place"], ["fixed"], ["dp_none"], [0], layouts="sealed")
+    out = run_study(cells, "smoke", runs, results, extra=extra)
+    log = runs / "sealed" / "pick_place" / "fixed" / "dp_none" / "seed0" / "study.log"
+    assert len(out["done"]) == 1 and not out["failed"], log.read_text()[-3000:]
+    d = json.loads((results / "sealed" / "pick_place" / "fixed" / "dp_none" / "seed0.json").read_text())
+    assert d["layouts"] == "sealed" and not (results / "pick_place").exists()
+    assert [(e["object_seed"], e["camera_seed"]) for e in d["episodes"]] == [eval_seeds(0, r, 0, "sealed") for r in ("fixed", "a")]
+    t = d["timing"]
+    assert t["recipe"] == {"experiment": "smoke", "row": "dp_none", "overrides": ["dataset=bench", "steps=2",
+                                                                                    "dataset.canonical.image_size=[32,32]"]}
+    assert isinstance(t["dirty"], bool) and t["dirty"] == (t["commit"] is None or t["commit"].endswith("+dirty"))
+    cell = load_cells(results, "sealed")[0]
+    why = protocol_issues(cell.result, cell.benchmark, cell.method, load_protocol(PROTOCOL))
+    assert any(w.startswith("recipe 'smoke'") for w in why) and any(w.startswith("overrides") for w in why)

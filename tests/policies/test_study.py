@@ -243,7 +243,7 @@ def test_python_m_study_lists_the_tools_and_the_module_spellings_still_run(monke
     monkeypatch.setattr(sys, "argv", ["study.report", "colour=red"])  # python -m study.report colour=red: a thin alias
     with pytest.raises(SystemExit) as e:
         runpy.run_module("study.report", run_name="__main__")
-    assert e.value.code == 2 and "expected one of out, readme, results_dir" in capsys.readouterr().err
+    assert e.value.code == 2 and "expected one of out, protocol, readme, results_dir" in capsys.readouterr().err
 
 
 def test_readme_block_keeps_its_marker_and_refuses_a_file_without_one(tmp_path):
