@@ -27,7 +27,7 @@ from argus_bench.evaluate import LAYOUTS
 from study.protocol import load_protocol, split_protocol
 from study.report.cells import Cell, demos_points, load_cells, load_curves
 from study.report.intervals import METHOD_LINE
-from study.report.protocol_tables import protocol_markdown
+from study.report.protocol_tables import protocol_markdown, summaries_markdown
 from study.report.charts import curves_figure, demos_figure, study_figure
 from study.report.readme import rewrite_block
 from study.report.reconstruction import committed_checkpoints, reconstruction_markdown
@@ -71,7 +71,7 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
     if not cells:
         atomic_write_text("\n".join(head + [EXPLORATORY, "", "None: every cell file is a protocol cell."]) + "\n", out)
         if readme is not None:
-            rewrite_block(readme, f"{headline_markdown(chosen, out.as_posix())}\n\n![success per region]({png.as_posix()})")
+            _readme(readme, chosen, spec, cells, out, png)
         return out, png
     md = study_markdown(cells, chart=png.name)
     curves, training = load_curves(results_dir), load_curves(results_dir, cameras="training")
@@ -91,8 +91,18 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
         raise ValueError(f"study_markdown must open with {TITLE!r}; got {md.splitlines()[0]!r}")
     atomic_write_text("\n".join(head) + "\n" + EXPLORATORY + md[len(TITLE):], out)  # the exploratory tables as they always read
     if readme is not None:
-        rewrite_block(readme, f"{headline_markdown(chosen or cells, out.as_posix())}\n\n![success per region]({png.as_posix()})")
+        _readme(readme, chosen, spec, cells, out, png)
     return out, png
+
+
+def _readme(readme: str | Path, chosen: list[Cell], spec, cells: list[Cell], out: Path, png: Path) -> None:
+    """The README's block: the protocol's summary tables once protocol cells exist, else the exploratory headline."""
+    if chosen:
+        body = (f"{summaries_markdown(chosen, spec)}\n\n{METHOD_LINE} Per task, the goals and the exploratory results: "
+                f"[{out.as_posix()}]({out.as_posix()}).")
+    else:
+        body = f"{headline_markdown(cells, out.as_posix())}\n\n![success per region]({png.as_posix()})"
+    rewrite_block(readme, body)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

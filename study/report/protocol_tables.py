@@ -20,7 +20,7 @@ from study.report.intervals import REPLICATES, RNG_SEED, crossed_bootstrap, epis
 from study.report.tables import GOALS, NOVEL_REGIONS, RATIO_FLOOR, RATIO_GOAL
 from study.rows import label, order_key, reads_label
 
-__all__ = ["Panel", "REFERENCE", "BASELINE", "REGIME_NOTES", "build_panels", "protocol_markdown", "verdict"]
+__all__ = ["BASELINE", "Panel", "REFERENCE", "REGIME_NOTES", "build_panels", "protocol_markdown", "summaries_markdown", "verdict"]
 
 REFERENCE, BASELINE = "dp_argus", "dp_none"
 """The method every other is paired against, and plain DP (the goal's ratio)."""
@@ -30,7 +30,8 @@ REGIME_NOTES = {
              "saw, (a) near that pair to (e) far from it: it tests extrapolation to viewpoints never seen.",
     "diverse": "Diverse regime: trained on demonstrations seen from many viewpoints across the regions: it tests learning "
                "from many viewpoints; success is reported against the training passes it took too (the passes column; "
-               "success against passes: the learning curves, under Exploratory).",
+               "success against passes: the learning curves, under Exploratory). Its training cameras column is the fixed "
+               "regime's pair, one viewpoint among those it trained on.",
 }
 """One sentence per regime on what it tests (above its summary table)."""
 
@@ -218,6 +219,18 @@ def verdicts_table(panels: Sequence[Panel], goals: dict[str, float]) -> list[str
             m, c, v = verdict(p, goals[p.regime])
             lines.append(f"| {p.task} | {p.regime} | {m} (goal {goals[p.regime]:.0f}%) | {c} | {v} |")
     return lines + [""]
+
+
+def summaries_markdown(cells: Sequence[Cell], protocol: Protocol, replicates: int = REPLICATES) -> str:
+    """The first screen alone (the README's headline once protocol cells exist): one summary table per benchmark and
+    regime, the same numbers as ``docs/results.md`` (the same generator seed and order)."""
+    panels = build_panels(cells, protocol, replicates=replicates)
+    out = []
+    for bench in dict.fromkeys(p.benchmark for p in panels):
+        for regime in sorted({p.regime for p in panels if p.benchmark == bench}, key=_regime_key):
+            out += [f"**{BENCHMARK_LABELS.get(bench, bench)}, {regime} regime** (protocol cells)", ""]
+            out += summary_table([p for p in panels if p.benchmark == bench and p.regime == regime])
+    return "\n".join(out).rstrip("\n")
 
 
 def protocol_markdown(cells: Sequence[Cell], protocol: Protocol | None, replicates: int = REPLICATES) -> list[str]:

@@ -135,8 +135,12 @@ def test_the_report_heads_with_protocol_cells_and_files_the_rest_as_exploratory(
         write_cell(res, "dp_none", s, 0.3, regime="diverse")
     write_cell(res, "dp_argus", 2, 0.1, dirty=True)  # a dirty sealed cell: exploratory, in a table of its own
     write_cell(res, "dp_argus", 0, 0.5, layouts="shared", K=10)
-    md, _ = study_report(res, tmp_path / "docs" / "results.md", protocol=PROTOCOL)
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- study:start (python -m study report) -->\nold\n<!-- study:end -->\n")
+    md, _ = study_report(res, tmp_path / "docs" / "results.md", readme=readme, protocol=PROTOCOL)
     text = md.read_text()
+    block = readme.read_text()
+    assert "(protocol cells)" in block and "90% [85–95]" in block and "old" not in block  # the same numbers as the doc
     proto, explo = text.split("\n" + EXPLORATORY + "\n")
     assert proto.count("Intervals (protocol tables)") == 1 and "Intervals (protocol tables)" not in explo
     first = proto.index("### Meta-World v3, fixed regime")
