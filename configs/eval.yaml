@@ -2,6 +2,7 @@
 # python eval.py expert=true env.task=pick_place [env.image_size=64]   # the scripted expert through the same loop
 # python eval.py checkpoint=... fault=depth fault.severity=2        # level 2 of configs/fault/depth.yaml's severities
 # env.seed picks a family of layouts and cameras: 1 = validation (choose hyper-parameters), 0 = the reported one.
+# env.layouts=sealed: the protocol's family instead (each region its own layouts; python -m study run layouts=sealed).
 defaults:
   - paths: default
   - env: tabletop
