@@ -1,12 +1,18 @@
 """Observation preprocessing shared by the policy heads (``preprocess=argus|none|kyc|vista_depth``).
 
 A preprocessor turns the raw multi-camera streams of a ``[B, T, ...]`` batch into the image views
-a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels):
+a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels), or (``output = "points"``) into a point
+cloud ``points [B, T, N, 3]`` with its ``mask [B, T, N]``:
 
 - :class:`NonePreprocess`: the raw camera images, one view per camera (classical DP).
 - :class:`ArgusPreprocess`: the ARGUS canonical render, one view (C = 3, + learned features, + the mask).
 - :class:`KYCPreprocess`: KYC (Jiang et al. 2025): each raw image with its per-pixel Plücker ray
   map (direction, moment; robot base frame) concatenated, C = 9.
+- :class:`RGBDPreprocess` (``rgbd``): each raw image with its sensor depth as a fourth channel (C = 4), the
+  depth normalised to a fixed metric range (plain DP's input, depth-matched to the rows that read depth).
+- :class:`PointCloudPreprocess` (``cloud``): DP3's input (Ze et al. 2024): the sensor-depth cloud in the robot
+  base frame, cropped to the workspace box and farthest-point sampled to N points; it yields points
+  (``output = "points"``), not views, and the DP head encodes them with DP3's point encoder.
 - :class:`VistaDepthPreprocess` (``vista_depth``): VISTA-style (Tian et al. 2024) novel-view
   augmentation for the fixed-viewpoint regime, with the novel views re-rendered from the
   simulator's sensor depth by this project's splatter (:func:`argus.render.splat`) instead of
@@ -27,12 +33,14 @@ from torch import Tensor, nn
 
 from argus.schema import CAMERA_PREFIX, IMAGE_PREFIX, calibration_keys, depth_key, image_key, is_calibration_key, is_depth_key
 from policies.common import gather_views
+from policies.pointcloud import check_box, crop_to_box, farthest_point_sample, lift_depth
 
 PRECOMPUTED_VIEWS = "observation.images.argus_precomputed"
 """Batch key of canonical views ``[B, T, C, h, w]`` rendered once per frame before training: the layer
 is frozen, so a frame's view is a pure function of the frame (policies.data.precompute_views)."""
 
-__all__ = ["PRECOMPUTED_VIEWS", "Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaDepthPreprocess"]
+__all__ = ["PRECOMPUTED_VIEWS", "Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaDepthPreprocess",
+           "RGBDPreprocess", "PointCloudPreprocess"]
 
 
 class Preprocess(nn.Module):
@@ -41,6 +49,9 @@ class Preprocess(nn.Module):
     name: str = "base"
     requires_calibration: bool = False
     requires_depth: bool = False
+    #: what ``forward`` yields: ``"views"`` (``{"views": [B, T, N, C, h, w]}``) or ``"points"``
+    #: (``{"points": [B, T, N, 3], "mask": [B, T, N]}``, robot base frame, metres)
+    output: str = "views"
     #: the head uses one encoder per view (False: one view, or a shared encoder)
     separate_encoders: bool = True
     #: random-crop ratio a head uses when its config leaves it open (``crop_ratio: null``)
@@ -103,6 +114,105 @@ class NonePreprocess(Preprocess):
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
         v = gather_views(batch, self.cameras, calibration=False, where=f"preprocess={self.name}")
         return {"views": v["images"]}
+
+
+def _positive_int(value: object, name: str, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1 ({what}); got {value!r}")
+    return int(value)
+
+
+class RGBDPreprocess(NonePreprocess):
+    """Each raw camera image with its sensor depth as a fourth channel: ``views [B, T, V, 4, H, W]``.
+
+    The depth channel is ``clamp((d - lo) / (hi - lo), 0, 1)`` for ``depth_range = (lo, hi)`` metres, fixed
+    (not fitted to a dataset), so it has RGB's [0, 1] scale and means the same distance in every run; a pixel
+    with no measurement (0 or non-finite) is 0, as is anything nearer than ``lo``; beyond ``hi`` is 1. The
+    default (0, 2) m keeps the scene (0.4-1.5 m from the cameras of both benchmarks) in (0.2, 0.75) and
+    saturates only the far background. The head's crop and warps act on all four channels together.
+
+    Args:
+        cameras: dataset camera names.
+        depth_range: ``(lo, hi)`` metres mapped to [0, 1], ``0 <= lo < hi``.
+    """
+
+    name = "rgbd"
+    requires_depth = True
+
+    def __init__(self, cameras: Sequence[str], depth_range: Sequence[float] = (0.0, 2.0)) -> None:
+        super().__init__(cameras)
+        try:
+            lo, hi = (float(x) for x in depth_range)
+        except (TypeError, ValueError):
+            lo = hi = float("nan")
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+            raise ValueError(f"depth_range must be [lo, hi] metres with 0 <= lo < hi (mapped to [0, 1]); got {depth_range!r}")
+        self.depth_range = (lo, hi)
+
+    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
+        return {c: (4, *image_size) for c in self.cameras}
+
+    def normalize_depth(self, depth: Tensor) -> Tensor:
+        """``depth [...]`` metres -> the depth channel ``[...]`` in [0, 1] (0 where there is no measurement)."""
+        lo, hi = self.depth_range
+        valid = torch.isfinite(depth) & (depth > 0)
+        return torch.where(valid, ((depth - lo) / (hi - lo)).clamp(0.0, 1.0), torch.zeros_like(depth))
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        v = gather_views(batch, self.cameras, calibration=False, depth=True, where=f"preprocess={self.name}")
+        img = v["images"]
+        return {"views": torch.cat([img, self.normalize_depth(v["depth"]).to(img.dtype)[:, :, :, None]], dim=3)}
+
+
+class PointCloudPreprocess(Preprocess):
+    """DP3's observation (Ze et al. 2024): the sensor-depth cloud of all cameras, xyz only.
+
+    Each frame's depth is lifted with its calibration into the robot base frame (:func:`policies.pointcloud.lift_depth`,
+    every ``depth_stride``-th pixel, as 3D Diffuser Actor's scene), cropped to the ``workspace`` box (None: no crop)
+    and farthest-point sampled to ``num_points`` (:func:`policies.pointcloud.farthest_point_sample`). Frames with
+    fewer valid points repeat some; a frame with none gives an all-False mask (points 0). No parameters.
+
+    Args:
+        cameras: dataset camera names.
+        num_points: points per frame (DP3: 512 or 1024).
+        workspace: ``[[x0, y0, z0], [x1, y1, z1]]`` robot-base-frame box, metres (the dataset's ``workspace``), or None.
+        depth_stride: pixel stride of the lifting (1: every pixel).
+    """
+
+    name = "cloud"
+    requires_calibration = True
+    requires_depth = True
+    output = "points"
+    separate_encoders = False  # one point encoder for the fused cloud
+    default_crop_ratio = 1.0  # nothing to crop: the DP head's image crop does not apply
+
+    def __init__(self, cameras: Sequence[str], num_points: int = 512, workspace: Sequence[Sequence[float]] | None = None,
+                 depth_stride: int = 1) -> None:
+        super().__init__(cameras)
+        self.num_points = _positive_int(num_points, "num_points", "points sampled per frame")
+        self.depth_stride = _positive_int(depth_stride, "depth_stride", "pixel stride when lifting depth")
+        self.register_buffer("workspace", None if workspace is None else check_box(workspace), persistent=False)
+
+    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
+        raise ValueError(f"preprocess={self.name} yields points [B, T, {self.num_points}, 3], not views; "
+                         "the DP head encodes them with its point encoder (policies.dp.point_encoder)")
+
+    def cloud(self, depth: Tensor, K: Tensor, T_world_cam: Tensor) -> tuple[Tensor, Tensor]:
+        """``depth [B, V, H, W]``, ``K [B, V, 3, 3]``, ``T_world_cam [B, V, 4, 4]`` -> the sampled ``points
+        [B, num_points, 3]`` (0 where invalid) and ``mask [B, num_points]``."""
+        pts, valid = lift_depth(depth, K, T_world_cam, self.depth_stride)
+        if self.workspace is not None:
+            valid = crop_to_box(pts, valid, self.workspace.to(pts.dtype))
+        idx = farthest_point_sample(pts, valid, self.num_points)
+        mask = valid.gather(1, idx)
+        pts = pts.gather(1, idx[..., None].expand(-1, -1, 3))
+        return torch.where(mask[..., None], pts, torch.zeros_like(pts)), mask
+
+    def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        v = gather_views(batch, self.cameras, calibration=True, depth=True, where=f"preprocess={self.name}")
+        B, T = v["depth"].shape[:2]
+        pts, mask = self.cloud(v["depth"].flatten(0, 1), v["K"].flatten(0, 1), v["T_world_cam"].flatten(0, 1))
+        return {"points": pts.unflatten(0, (B, T)), "mask": mask.unflatten(0, (B, T))}
 
 
 class KYCPreprocess(Preprocess):

@@ -32,41 +32,11 @@ from policies.base import ArgusPolicyMixin
 from policies.common import (ACTION, STATE, MinMaxNormalizer, check_policy_batch, gather_views, obs_to_batch, require_keys,
                              row_noise)
 from policies.dda.configuration_dda import DDAConfig
+from policies.pointcloud import crop_to_box, farthest_point_sample, lift_depth
 from policies.preprocess import ArgusPreprocess, Preprocess
 
 
 # ------------------------------------------------------------------------------------ geometry
-def farthest_point_sample(points: Tensor, mask: Tensor, m: int) -> Tensor:
-    """Farthest point sampling in torch: indices ``[B, m]`` into ``points [B, N, 3]`` (valid ``mask [B, N]``).
-
-    Starts from the first valid point; with fewer than ``m`` valid points some repeat. Rows with
-    no valid point return index 0 (callers mask by ``mask.gather``).
-    """
-    B, N, _ = points.shape
-    inf = torch.finfo(points.dtype).max
-    dist = torch.where(mask, torch.full_like(points[..., 0], inf), torch.full_like(points[..., 0], -1.0))
-    far = mask.float().argmax(dim=1)
-    idx = torch.empty(B, m, dtype=torch.long, device=points.device)
-    ar = torch.arange(B, device=points.device)
-    for i in range(m):
-        idx[:, i] = far
-        d = (points - points[ar, far][:, None]).pow(2).sum(-1)
-        dist = torch.where(mask, torch.minimum(dist, d), dist)
-        far = dist.argmax(dim=1)
-    return idx
-
-
-def lift_depth(depth: Tensor, K: Tensor, T_world_cam: Tensor, stride: int) -> tuple[Tensor, Tensor]:
-    """World points ``[B, V*h*w, 3]`` and validity ``[B, V*h*w]`` from ``depth [B, V, H, W]`` on the
-    :func:`argus.geometry.grid_subsample` grid (the one ``DepthReconstruction(stride=...)`` uses)."""
-    from argus.geometry import grid_subsample, subsample_intrinsics, transform_points, unproject_depth
-
-    d = grid_subsample(depth, stride)
-    pts = transform_points(T_world_cam, unproject_depth(d, subsample_intrinsics(K, stride)).flatten(2, 3))  # [B, V, h*w, 3]
-    valid = torch.isfinite(d) & (d > 0)
-    return pts.flatten(1, 2), valid.flatten(1, 3)
-
-
 def pool_features(points: Tensor, fmaps: Tensor, K: Tensor, T_world_cam: Tensor, image_size: tuple[int, int]) -> Tensor:
     """Mean over views of features ``fmaps [B, V, C, h, w]`` sampled where ``points [B, M, 3]`` project.
 
@@ -296,7 +266,7 @@ class DiffuserActorHead(ArgusPolicyMixin, PreTrainedPolicy):
         else:
             pts, valid = lift_depth(depth, K, T, self.config.depth_stride)
         if self.workspace is not None:
-            valid = valid & ((pts >= self.workspace[0]) & (pts <= self.workspace[1])).all(-1)
+            valid = crop_to_box(pts, valid, self.workspace)
         idx = farthest_point_sample(pts, valid, self.config.num_scene_points)
         pos = pts.gather(1, idx[..., None].expand(-1, -1, 3))
         mask = valid.gather(1, idx)

@@ -40,8 +40,11 @@ class DPConfig(ArgusPolicyConfig):
             crop with nearest neighbours: KYC's "virtual cameras", the rays resampled with their pixels). The
             evaluation crop is the centre crop in every mode.
         stem_init: how a stem widened for extra channels (KYC's 6 ray channels) starts: ``"fresh"`` (a new
-            convolution over all channels, as KYC's code does) or ``"zero_extra"`` (the RGB slice as the
-            3-channel stem, the extra channels' weights zero: the head starts as plain DP and learns to use them).
+            convolution over all channels, as KYC's code does), ``"zero_extra"`` (the RGB slice as the
+            3-channel stem, the extra channels' weights zero: the head starts as plain DP and learns to use them)
+            or ``"mean_extra"`` (the RGB slice as the 3-channel stem, each extra channel's weights their mean over
+            RGB: row dp_rgbd's depth channel, which then reaches the features from the first step). Both copy modes
+            keep plain DP's RGB filters at the same seed.
         spatial_softmax_num_keypoints, down_dims, kernel_size, n_groups, diffusion_step_embed_dim,
         use_film_scale_modulation: LeRobot ``DiffusionConfig`` fields (ResNet-18 + GroupNorm encoder,
             conditional 1D UNet with FiLM).
@@ -131,8 +134,8 @@ class DPConfig(ArgusPolicyConfig):
             raise ValueError(f"crop_mode must be 'batch', 'sample' or 'resized'; got {self.crop_mode!r}")
         if not 0.0 < self.crop_scale_min <= 1.0:
             raise ValueError(f"crop_scale_min must be in (0, 1]; got {self.crop_scale_min}")
-        if self.stem_init not in ("fresh", "zero_extra"):
-            raise ValueError(f"stem_init must be 'fresh' or 'zero_extra'; got {self.stem_init!r}")
+        if self.stem_init not in ("fresh", "zero_extra", "mean_extra"):
+            raise ValueError(f"stem_init must be 'fresh', 'zero_extra' or 'mean_extra'; got {self.stem_init!r}")
         if not 1 <= self.backbone_stages <= 4:
             raise ValueError(f"backbone_stages must be in [1, 4]; got {self.backbone_stages}")
         if self.n_obs_steps < 1:

@@ -26,11 +26,13 @@ from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionModel, SpatialSoftmax
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import get_output_shape
+from lerobot.utils.constants import OBS_ENV_STATE
 from torch import Tensor, nn
 
 from policies.base import ArgusPolicyMixin
 from policies.common import ACTION, STATE, MinMaxNormalizer, check_policy_batch, obs_to_batch, require_keys, row_noise
 from policies.dp.configuration_dp import DPConfig
+from policies.dp.point_encoder import DP3Encoder
 from policies.preprocess import Preprocess
 
 OBS_IMAGES = "observation.images"
@@ -38,18 +40,22 @@ OBS_IMAGES = "observation.images"
 
 def _widen_first_conv(backbone: nn.Sequential, in_channels: int, init: str = "fresh") -> None:
     """Replace the ResNet stem convolution with one taking ``in_channels``: ``init="fresh"`` a new convolution,
-    ``"zero_extra"`` the old one's weights on its channels and zeros on the extra ones (same outputs at init)."""
+    ``"zero_extra"`` the old one's weights on its channels and zeros on the extra ones (same outputs at init),
+    ``"mean_extra"`` the old weights on its channels and their mean over them on each extra one (a depth channel
+    starts as a grey-level one: it reaches the features, and gets input gradients, from the first step). The old
+    convolution was drawn before, so the two copy modes keep the RGB filters of plain DP at the same seed."""
     conv = backbone[0]
     if not isinstance(conv, nn.Conv2d):
         raise ValueError(f"expected a ResNet backbone whose first child is Conv2d; got {type(conv).__name__}")
     if conv.in_channels == in_channels:
         return
     new = nn.Conv2d(in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding, bias=conv.bias is not None)
-    if init == "zero_extra":
+    if init in ("zero_extra", "mean_extra"):
         if in_channels < conv.in_channels:
-            raise ValueError(f"stem_init='zero_extra' widens the stem; got {in_channels} < {conv.in_channels} channels")
+            raise ValueError(f"stem_init={init!r} widens the stem; got {in_channels} < {conv.in_channels} channels")
         with torch.no_grad():
-            new.weight.zero_()
+            extra = conv.weight.mean(1, keepdim=True) if init == "mean_extra" else torch.zeros_like(conv.weight[:, :1])
+            new.weight.copy_(extra.expand_as(new.weight))
             new.weight[:, :conv.in_channels] = conv.weight
             if conv.bias is not None:
                 new.bias.copy_(conv.bias)
@@ -70,9 +76,13 @@ class _DPModel(DiffusionModel):
     """LeRobot's ``DiffusionModel`` with a separate inference scheduler (DDIM by default)."""
 
     def __init__(self, config: DiffusionConfig, in_channels: int, inference_scheduler: str, num_inference_steps: int,
-                 backbone_stages: int = 4, stem_init: str = "fresh", crop_mode: str = "batch", crop_scale_min: float = 0.8):
+                 backbone_stages: int = 4, stem_init: str = "fresh", crop_mode: str = "batch", crop_scale_min: float = 0.8,
+                 point_encoder: nn.Module | None = None):
         super().__init__(config)
-        encoders = self.rgb_encoder if isinstance(self.rgb_encoder, nn.ModuleList) else [self.rgb_encoder]
+        # a point-cloud observation (DP3): its encoder's feature enters the UNet's conditioning as LeRobot's env state
+        self.point_encoder = point_encoder
+        encoders = [] if not config.image_features else (
+            self.rgb_encoder if isinstance(self.rgb_encoder, nn.ModuleList) else [self.rgb_encoder])
         for enc in encoders:
             if backbone_stages < 4:
                 # Keep the stem and the first `backbone_stages` residual stages (small models, tests).
@@ -138,19 +148,34 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
         self.config = config
         self.preprocess = preprocess
         self.state_dim, self.action_dim = int(state_dim), int(action_dim)
-        specs = preprocess.view_specs(tuple(image_size))
-        shapes = {tuple(s) for s in specs.values()}
-        if len(shapes) != 1:
-            raise ValueError(f"all views of preprocess={preprocess.name} must share one shape; got {specs}")
-        c, h, w = next(iter(shapes))
-        self.view_names = list(specs)
-        crop = config.crop_shape
-        ratio = config.crop_ratio
-        if crop is None and ratio < 1.0:
-            base = config.resize_shape or (h, w)
-            crop = (int(base[0] * ratio), int(base[1] * ratio))
-        if crop is not None and config.resize_shape is None and (crop[0] > h or crop[1] > w):
-            raise ValueError(f"policy.crop_shape must fit in the views of preprocess={preprocess.name} ({h}x{w}); got {list(crop)}")
+        # A cloud (DP3) is encoded by DP3's point encoder into LeRobot's env-state slot; views by LeRobot's ResNet.
+        self.point_input = getattr(preprocess, "output", "views") == "points"
+        if self.point_input:
+            # crop_ratio (0.9 by default) is the views' crop and has nothing to act on; explicit image options are errors
+            image_opts = {"policy.crop_shape": config.crop_shape, "policy.resize_shape": config.resize_shape,
+                          "policy.augment_*": config.augment_degrees or config.augment_scale or config.augment_perspective
+                          or config.augment_erase or None}
+            set_opts = {k: v for k, v in image_opts.items() if v is not None}
+            if set_opts:
+                raise ValueError(f"preprocess={preprocess.name} gives points, which {sorted(set_opts)} (image crops / warps) "
+                                 f"do not apply to; leave them unset; got {set_opts}")
+            self.view_names, c, crop, ratio = [], 0, None, 1.0
+            obs_features = {OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (DP3Encoder().out_dim,))}
+        else:
+            specs = preprocess.view_specs(tuple(image_size))
+            shapes = {tuple(s) for s in specs.values()}
+            if len(shapes) != 1:
+                raise ValueError(f"all views of preprocess={preprocess.name} must share one shape; got {specs}")
+            c, h, w = next(iter(shapes))
+            self.view_names = list(specs)
+            crop = config.crop_shape
+            ratio = config.crop_ratio
+            if crop is None and ratio < 1.0:
+                base = config.resize_shape or (h, w)
+                crop = (int(base[0] * ratio), int(base[1] * ratio))
+            if crop is not None and config.resize_shape is None and (crop[0] > h or crop[1] > w):
+                raise ValueError(f"policy.crop_shape must fit in the views of preprocess={preprocess.name} ({h}x{w}); got {list(crop)}")
+            obs_features = {f"{OBS_IMAGES}.{n}": PolicyFeature(FeatureType.VISUAL, (3, h, w)) for n in self.view_names}
         rel_state = config.relative_state_dims or config.relative_action_dims
         if config.action_mode == "relative" and (max(config.relative_action_dims) >= action_dim or max(rel_state) >= state_dim):
             raise ValueError(
@@ -160,8 +185,7 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
         self.register_buffer("_rel_a", torch.tensor(config.relative_action_dims, dtype=torch.long), persistent=False)
         self.register_buffer("_rel_s", torch.tensor(rel_state, dtype=torch.long), persistent=False)
         lr_cfg = DiffusionConfig(
-            input_features={STATE: PolicyFeature(FeatureType.STATE, (self.state_dim,)),
-                            **{f"{OBS_IMAGES}.{n}": PolicyFeature(FeatureType.VISUAL, (3, h, w)) for n in self.view_names}},
+            input_features={STATE: PolicyFeature(FeatureType.STATE, (self.state_dim,)), **obs_features},
             output_features={ACTION: PolicyFeature(FeatureType.ACTION, (self.action_dim,))},
             device="cpu", n_obs_steps=config.n_obs_steps, horizon=config.horizon, n_action_steps=config.n_action_steps,
             vision_backbone=config.vision_backbone, resize_shape=config.resize_shape, crop_shape=crop,
@@ -176,8 +200,9 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
             clip_sample=config.clip_sample, clip_sample_range=config.clip_sample_range,
             do_mask_loss_for_padding=config.do_mask_loss_for_padding,
         )
+        points = DP3Encoder(box=getattr(preprocess, "workspace", None)) if self.point_input else None
         self.model = _DPModel(lr_cfg, c, config.inference_scheduler, config.num_inference_steps, config.backbone_stages,
-                              config.stem_init, config.crop_mode, config.crop_scale_min)
+                              config.stem_init, config.crop_mode, config.crop_scale_min, points)
         # training-only viewpoint warps and coverage erasing (no parameters: nothing enters the state dict)
         warps = ([RandomAffine(config.augment_degrees, scale=config.augment_scale, p=1.0)]
                  if config.augment_degrees > 0 or config.augment_scale is not None else [])
@@ -197,9 +222,21 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
         ref[:, self._rel_a] = state[:, self._rel_s]
         return ref
 
+    @property
+    def _obs_key(self) -> str:
+        """Where the observation enters LeRobot's model: views (``observation.images``) or a cloud's feature (env state)."""
+        return OBS_ENV_STATE if self.point_input else OBS_IMAGES
+
+    def _observe(self, batch: Mapping[str, Tensor]) -> Tensor:
+        """``[B, T, ...]`` streams -> views ``[B, T, N, C, h, w]``, or DP3 scene features ``[B, T, 64]`` for a cloud
+        (deterministic per frame, so a queued frame's feature is the one a stacked batch would give)."""
+        out = self.preprocess(batch)
+        if self.point_input:
+            return self.model.point_encoder(out["points"], out["mask"])
+        return out["views"]
+
     def _encode_inputs(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
-        views = self.preprocess(batch)["views"]  # [B, T, N, C, h, w]
-        return {STATE: self.state_norm.normalize(batch[STATE]), OBS_IMAGES: views}
+        return {STATE: self.state_norm.normalize(batch[STATE]), self._obs_key: self._observe(batch)}
 
     def _viewpoint_warp(self, views: Tensor) -> Tensor:
         """``views [B, T, N, C, h, w]`` -> the same, each (sample, view) warped by its own random
@@ -220,7 +257,7 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
         if self.config.action_mode == "relative":
             action = action - self._current_ref(batch[STATE][:, -1])[:, None]
         inputs = self._encode_inputs(batch)
-        if self.training and self._warp is not None:
+        if self.training and self._warp is not None and not self.point_input:
             inputs[OBS_IMAGES] = self._viewpoint_warp(inputs[OBS_IMAGES])
         inputs[ACTION] = self.action_norm.normalize(action)
         inputs["action_is_pad"] = batch.get("action_is_pad", torch.zeros(action.shape[:2], dtype=torch.bool, device=action.device))
@@ -274,14 +311,13 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
         b = obs_to_batch(obs, dev)
         require_keys(b, [STATE] + self.preprocess.required_features(), "select_action(obs)")
         step = {k: v[:, None] for k, v in b.items()}  # T = 1
-        views = self.preprocess(step)["views"][:, 0]
-        self._obs_queue.append((views, b[STATE]))
+        self._obs_queue.append((self._observe(step)[:, 0], b[STATE]))
         while len(self._obs_queue) < self.config.n_obs_steps:
             self._obs_queue.appendleft(self._obs_queue[0])
         if not self._action_queue:
             v = torch.stack([q[0] for q in self._obs_queue], 1)
             s = torch.stack([q[1] for q in self._obs_queue], 1)
-            inputs = {STATE: self.state_norm.normalize(s), OBS_IMAGES: v}
+            inputs = {STATE: self.state_norm.normalize(s), self._obs_key: v}
             if noise is None and self._row_generators is not None:
                 noise = row_noise(self._row_generators, self.noise_shape, s)
             chunk = self._sample(inputs, s[:, -1], noise, self._row_generators)
