@@ -20,7 +20,7 @@ from torch import nn
 
 from policies.common import ACTION, STATE
 from policies.factory import compute_stats, dataset_image_size, delta_timestamps, make_policy
-from policies.preprocess import ArgusPreprocess, Preprocess
+from policies.preprocess import ArgusPreprocess, PointCloudPreprocess, Preprocess
 
 __all__ = ["open_dataset_meta", "check_generated", "check_pairing", "build", "rebuild_policy"]
 
@@ -138,6 +138,12 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
         if not isinstance(dataset, InMemoryFrames):
             raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
         precompute_views(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
+    elif cfg.get("precompute_views") and isinstance(preprocess, PointCloudPreprocess):  # controls (dp3): each frame's cloud once
+        from policies.data import InMemoryFrames, precompute_clouds
+
+        if not isinstance(dataset, InMemoryFrames):
+            raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
+        precompute_clouds(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
     state_dim = int(meta.features[STATE]["shape"][0])
     action_dim = int(meta.features[ACTION]["shape"][0])
     image_size = dataset_image_size(meta.features, preprocess.cameras)

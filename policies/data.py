@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, is_depth_key
+from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, K_key, T_key, depth_key, is_depth_key
 
 
 def episode_bounds(ep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,5 +120,41 @@ def precompute_views(frames: InMemoryFrames, preprocess: Any, batch_size: int = 
     frames.deltas[PRECOMPUTED_VIEWS] = frames.deltas[raw[0]] if raw else np.zeros(1, np.int64)
     frames.keys = [k for k in frames.keys if k not in raw] + [PRECOMPUTED_VIEWS]
     frames.image_keys = [k for k in frames.image_keys if k not in raw] + [PRECOMPUTED_VIEWS]
+    for k in raw:
+        del frames.data[k]
+
+
+# --- controls (row dp3): DP3's cloud sampled once per frame, as precompute_views renders the canonical view once ---
+def precompute_clouds(frames: InMemoryFrames, preprocess: Any, batch_size: int = 64, progress: bool = True) -> None:
+    """Sample every frame's cloud once with ``preprocess`` (a ``PointCloudPreprocess``: no parameters, deterministic)
+    and serve it instead of the raw streams: adds ``PRECOMPUTED_POINTS`` (float32 ``[N, 3]``) and ``PRECOMPUTED_MASK``
+    (bool ``[N]``) per frame, read at the observation steps, and drops the camera images and depth from what
+    ``frames[i]`` returns (``PointCloudPreprocess.forward`` uses the precomputed cloud when the batch has it).
+    Calibration and state stay. Costs one lifting + farthest point sampling per frame."""
+    from tqdm.auto import tqdm
+
+    from policies.preprocess import PRECOMPUTED_MASK, PRECOMPUTED_POINTS
+
+    raw = [k for k in frames.keys if k.startswith((IMAGE_PREFIX, DEPTH_PREFIX))]
+    n = len(frames)
+    points = torch.empty((n, preprocess.num_points, 3), dtype=torch.float32)
+    mask = torch.empty((n, preprocess.num_points), dtype=torch.bool)
+    dev = preprocess.workspace.device if preprocess.workspace is not None else torch.device("cpu")
+    preprocess.eval()
+    with torch.no_grad():
+        for s in tqdm(range(0, n, batch_size), desc="precompute clouds", disable=not progress):
+            sl = slice(s, min(s + batch_size, n))
+            cams = preprocess.cameras
+            depth = torch.stack([frames.data[depth_key(c)][sl].float().reshape(-1, *frames.data[depth_key(c)].shape[-2:])
+                                 for c in cams], 1)  # [b, V, H, W] ([b, 1, H, W] columns too)
+            K = torch.stack([frames.data[K_key(c)][sl].float().reshape(-1, 3, 3) for c in cams], 1)
+            T = torch.stack([frames.data[T_key(c)][sl].float().reshape(-1, 4, 4) for c in cams], 1)
+            pts, msk = preprocess.cloud(depth.to(dev), K.to(dev), T.to(dev))
+            points[sl], mask[sl] = pts.cpu(), msk.cpu()
+    delta = frames.deltas[raw[0]] if raw else np.zeros(1, np.int64)
+    for k, v in ((PRECOMPUTED_POINTS, points), (PRECOMPUTED_MASK, mask)):
+        frames.data[k], frames.deltas[k] = v, delta
+    frames.keys = [k for k in frames.keys if k not in raw] + [PRECOMPUTED_POINTS, PRECOMPUTED_MASK]
+    frames.image_keys = [k for k in frames.image_keys if k not in raw]
     for k in raw:
         del frames.data[k]

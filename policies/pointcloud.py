@@ -32,18 +32,19 @@ def farthest_point_sample(points: Tensor, mask: Tensor, m: int) -> Tensor:
     order = mask.to(torch.uint8).argsort(dim=1, descending=True, stable=True)
     n = max(int(mask.sum(1).max()), 1)
     order = order[:, :n]
-    pts = points.gather(1, order[..., None].expand(-1, -1, 3))
     msk = mask.gather(1, order)
-    inf = torch.finfo(pts.dtype).max
-    dist = torch.where(msk, torch.full_like(pts[..., 0], inf), torch.full_like(pts[..., 0], -1.0))
-    far = torch.zeros(B, dtype=torch.long, device=points.device)  # the first valid point (or 0 in an empty row)
+    pts = points.gather(1, order[..., None].expand(-1, -1, 3))
+    # Invalid slots hold 0 (finite) and start at distance -1: min(-1, d >= 0) keeps them at -1, below every valid
+    # point, without a mask per iteration. Coordinate-major [B, 3, n]: each iteration streams three contiguous rows.
+    pts = torch.where(msk[..., None], pts, torch.zeros_like(pts)).transpose(1, 2).contiguous()
+    dist = torch.where(msk, torch.full_like(pts[:, 0], torch.finfo(pts.dtype).max), torch.full_like(pts[:, 0], -1.0))
+    far = torch.zeros(B, 1, dtype=torch.long, device=points.device)  # the first valid point (or 0 in an empty row)
     idx = torch.empty(B, int(m), dtype=torch.long, device=points.device)
-    ar = torch.arange(B, device=points.device)
     for i in range(int(m)):
-        idx[:, i] = far
-        d = (pts - pts[ar, far][:, None]).pow(2).sum(-1)
-        dist = torch.where(msk, torch.minimum(dist, d), dist)
-        far = dist.argmax(dim=1)
+        idx[:, i] = far[:, 0]
+        q = pts.gather(2, far[:, None].expand(B, 3, 1))  # [B, 3, 1]
+        torch.minimum(dist, (pts - q).square_().sum(1), out=dist)
+        far = dist.argmax(dim=1, keepdim=True)
     return order.gather(1, idx)
 
 

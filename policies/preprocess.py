@@ -39,7 +39,12 @@ PRECOMPUTED_VIEWS = "observation.images.argus_precomputed"
 """Batch key of canonical views ``[B, T, C, h, w]`` rendered once per frame before training: the layer
 is frozen, so a frame's view is a pure function of the frame (policies.data.precompute_views)."""
 
-__all__ = ["PRECOMPUTED_VIEWS", "Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaDepthPreprocess",
+PRECOMPUTED_POINTS = "observation.cloud_precomputed.points"
+PRECOMPUTED_MASK = "observation.cloud_precomputed.mask"
+"""Batch keys of :class:`PointCloudPreprocess`'s output computed once per frame before training (``points [B, T, N, 3]``,
+``mask [B, T, N]``): the cloud is parameter-free and deterministic (policies.data.precompute_clouds)."""
+
+__all__ = ["PRECOMPUTED_VIEWS", "PRECOMPUTED_POINTS", "PRECOMPUTED_MASK", "Preprocess", "NonePreprocess", "ArgusPreprocess", "KYCPreprocess", "VistaDepthPreprocess",
            "RGBDPreprocess", "PointCloudPreprocess"]
 
 
@@ -209,6 +214,8 @@ class PointCloudPreprocess(Preprocess):
         return torch.where(mask[..., None], pts, torch.zeros_like(pts)), mask
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        if PRECOMPUTED_POINTS in batch:  # training on clouds sampled once per frame (policies.data.precompute_clouds)
+            return {"points": batch[PRECOMPUTED_POINTS], "mask": batch[PRECOMPUTED_MASK].bool()}
         v = gather_views(batch, self.cameras, calibration=True, depth=True, where=f"preprocess={self.name}")
         B, T = v["depth"].shape[:2]
         pts, mask = self.cloud(v["depth"].flatten(0, 1), v["K"].flatten(0, 1), v["T_world_cam"].flatten(0, 1))
