@@ -43,13 +43,18 @@ def _widen_first_conv(backbone: nn.Sequential, in_channels: int, init: str = "fr
     ``"zero_extra"`` the old one's weights on its channels and zeros on the extra ones (same outputs at init),
     ``"mean_extra"`` the old weights on its channels and their mean over them on each extra one (a depth channel
     starts as a grey-level one: it reaches the features, and gets input gradients, from the first step). The old
-    convolution was drawn before, so the two copy modes keep the RGB filters of plain DP at the same seed."""
+    convolution was drawn before, so the two copy modes keep the RGB filters of plain DP at the same seed (and
+    mean_extra every other parameter too: it draws nothing)."""
     conv = backbone[0]
     if not isinstance(conv, nn.Conv2d):
         raise ValueError(f"expected a ResNet backbone whose first child is Conv2d; got {type(conv).__name__}")
     if conv.in_channels == in_channels:
         return
-    new = nn.Conv2d(in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding, bias=conv.bias is not None)
+    args = (in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding)
+    # mean_extra sets every weight itself and draws nothing from the RNG, so the modules built after it (the next
+    # encoder's pool) are plain DP's too; fresh / zero_extra keep their draw (their committed runs' initialisation)
+    new = (nn.utils.skip_init(nn.Conv2d, *args, bias=conv.bias is not None) if init == "mean_extra"
+           else nn.Conv2d(*args, bias=conv.bias is not None))
     if init in ("zero_extra", "mean_extra"):
         if in_channels < conv.in_channels:
             raise ValueError(f"stem_init={init!r} widens the stem; got {in_channels} < {conv.in_channels} channels")

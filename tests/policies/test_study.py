@@ -34,6 +34,8 @@ OLD_ROWS = {
                           "preprocess.ray_scale=0.1"),
     "dp_kyc_absolute_ray_scaled": ("policy=dp", "preprocess=kyc", "policy.action_mode=absolute", "preprocess.ray_scale=0.1"),
     "dp_vista_depth": ("policy=dp", "preprocess=vista_depth"),
+    "dp_rgbd": ("policy=dp", "preprocess=rgbd", "policy.stem_init=mean_extra"),  # the depth-matched controls: no old runs
+    "dp3": ("policy=dp", "preprocess=cloud"),
     "dp_argus_features": ("policy=dp", "preprocess=argus", "preprocess.features=8"),
     "dp_argus_learned_camera": ("policy=dp", "preprocess=argus", "canonical.learnable=true"),
     "dp_argus_vggt": ("policy=dp", "preprocess=argus", "reconstruction=vggt", "reconstruction.weights=checkpoints/vggt_bench",
