@@ -56,6 +56,7 @@ ema:
 
 value_checks: true              # false: skip the layer's checks of input *values* (each reads tensors back: a device sync)
 precompute_views: false         # preprocess=argus: render each frame's canonical view once, in memory, before training
+                                # (preprocess=cloud: sample each frame's DP3 cloud once)
 
 cache:
   enabled: false                # train DP on the precomputed canonical view (python -m policies.cache)

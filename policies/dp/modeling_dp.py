@@ -3,12 +3,14 @@
 The observation encoder (ResNet-18, GroupNorm, spatial softmax, no pretrained weights), the
 conditional 1D UNet with FiLM and the DDPM training loss are LeRobot's ``DiffusionModel``; this
 module adds what ARGUS needs around it: a :class:`~policies.preprocess.Preprocess` in front
-(canonical view / raw views / KYC ray maps), encoders with wider first convolutions for
-extra channels (KYC: 9), a DDIM sampler with a configurable number of steps at inference,
-min-max normalisation stored in the state dict, relative actions, and LeRobot's policy
-interface (``forward(batch) -> (loss, info)``, ``predict_action_chunk``, ``select_action``,
-``reset``). The head is a LeRobot ``PreTrainedPolicy`` (``argus_dp``; ``DPPolicy`` is LeRobot's name for
-it): ``DiffusionPolicyHead(config)`` / ``from_pretrained(dir)`` rebuild it from its config alone.
+(canonical view / raw views / KYC ray maps / RGB-D), encoders with wider first convolutions for
+extra channels (KYC: 9, RGB-D: 4), DP3's point encoder for a point-cloud preprocessing
+(``preprocess=cloud``: its 64-d feature takes LeRobot's env-state slot of the UNet's conditioning),
+a DDIM sampler with a configurable number of steps at inference, min-max normalisation stored in
+the state dict, relative actions, and LeRobot's policy interface (``forward(batch) -> (loss, info)``,
+``predict_action_chunk``, ``select_action``, ``reset``). The head is a LeRobot ``PreTrainedPolicy``
+(``argus_dp``; ``DPPolicy`` is LeRobot's name for it): ``DiffusionPolicyHead(config)`` /
+``from_pretrained(dir)`` rebuild it from its config alone.
 """
 
 from __future__ import annotations
