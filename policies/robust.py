@@ -116,6 +116,10 @@ class RobustArgusPreprocess(ArgusPreprocess):
     with every probability 0, it is ArgusPreprocess exactly.
     """
 
+    @property
+    def augments(self) -> bool:
+        return True
+
     def __init__(self, layer: nn.Module, cameras: Sequence[str], augment: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__(layer, cameras, **kwargs)
         aug = dict(augment or {})

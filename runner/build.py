@@ -22,10 +22,10 @@ from policies.common import ACTION, STATE
 from policies.dda import DiffuserActorHead
 from policies.dp import DiffusionPolicyHead
 from policies.features import dataset_image_size, delta_timestamps
-from policies.preprocess import ArgusPreprocess, Preprocess
+from policies.preprocess import ArgusPreprocess, PointCloudPreprocess, Preprocess
 from policies.stats import compute_stats
 from runner.datasets import open_dataset_meta
-from runner.frames import InMemoryFrames, can_load_in_memory, precompute_views
+from runner.frames import InMemoryFrames, can_load_in_memory, precompute_clouds, precompute_views
 
 __all__ = ["build", "check_pairing", "make_policy", "rebuild_policy"]
 
@@ -76,12 +76,18 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
             dataset = InMemoryFrames(plain, dts)
     if dataset is None:
         dataset = LeRobotDataset(str(cfg.dataset.repo_id), root=str(cfg.dataset.root), delta_timestamps=dts, **kwargs)
-    if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess) and preprocess.trainable:
-        log.info("precompute_views skipped: the ARGUS layer trains (features / learnable camera), so it renders online")
+    if cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess) and (preprocess.trainable or preprocess.augments):
+        log.info("precompute_views skipped: the ARGUS layer trains (features / learnable camera) or its inputs are "
+                 "augmented per sample (dp_argus_robust), so it renders online")
     elif cfg.get("precompute_views") and isinstance(preprocess, ArgusPreprocess):
         if not isinstance(dataset, InMemoryFrames):
             raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
         precompute_views(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
+    elif cfg.get("precompute_views") and isinstance(preprocess, PointCloudPreprocess):  # controls (dp3): each frame's cloud once
+
+        if not isinstance(dataset, InMemoryFrames):
+            raise ValueError("precompute_views=true needs the dataset in memory (dataset.in_memory=auto|true and an image dataset)")
+        precompute_clouds(dataset, preprocess.to(device or "cpu"), progress=bool(cfg.get("progress", True)))
     state_dim = int(meta.features[STATE]["shape"][0])
     action_dim = int(meta.features[ACTION]["shape"][0])
     image_size = dataset_image_size(meta.features, preprocess.cameras)
