@@ -20,6 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from argus.cli import parse_typed, run_tool  # noqa: E402
+from training.configs import config_dir  # noqa: E402
 
 
 OPTIONS = {"canonical": "fit", "size": 64, "layouts": 5}
@@ -29,7 +30,7 @@ USAGE = "python benchmarks/canonical.py [canonical=fit|perspective|...] [size=64
 def parse_args(argv: list[str]) -> dict:
     """``key=value`` arguments -> typed options (ValueError on a bad one)."""
     a = parse_typed(argv, OPTIONS, usage=USAGE, minimum={"size": 1, "layouts": 1})
-    names = sorted(p.stem for p in (REPO / "configs" / "canonical").glob("*.yaml"))
+    names = sorted(p.stem for p in (config_dir() / "canonical").glob("*.yaml"))
     if a["canonical"] not in names:
         raise ValueError(f"canonical must be one of {', '.join(names)} (configs/canonical); got {a['canonical']!r}")
     return a
@@ -53,7 +54,7 @@ def bench(args: dict) -> None:
     from policies.common import obs_to_batch
 
     size, layouts = args["size"], args["layouts"]
-    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("train", overrides=["dataset=tabletop", "preprocess=argus", f"canonical={args['canonical']}",
                                           "hydra.runtime.output_dir=/tmp", "task_name=x", "output_dir=/tmp"])
     pre = instantiate(cfg.preprocess)

@@ -21,6 +21,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from argus.cli import parse_typed, run_tool  # noqa: E402
+from training.configs import config_dir  # noqa: E402
 
 OPTIONS = {"envs": 50, "steps": 40, "size": 64, "serial_episodes": 2, "threads": int}
 """``steps``: control steps per episode (all episodes run to it); ``serial_episodes``: episodes of the one-at-a-time rows."""
@@ -35,7 +36,7 @@ def recipe_policy(preprocess: str, size: int) -> torch.nn.Module:
 
     from runner.build import make_policy
 
-    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("train", overrides=["experiment=cpu", f"preprocess={preprocess}"], return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)
     pre, pcfg = instantiate(cfg.preprocess), instantiate(cfg.policy)

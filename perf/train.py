@@ -28,6 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from argus.cli import parse_typed, run_tool  # noqa: E402
+from training.configs import config_dir  # noqa: E402
 
 OPTIONS = {"dataset": "synthetic", "root": str, "steps": 30, "warmup": 5, "rounds": 2, "batch_size": 16,
            "num_workers": 0, "device": "auto", "threads": int, "out": str}
@@ -43,7 +44,7 @@ def compose(overrides: list[str]):
 
     import runner.schemas  # noqa: F401 - registers the heads' config schemas that configs/policy/*.yaml extend
 
-    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = _compose("train", overrides=overrides, return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)
     with open_dict(cfg):

@@ -2,36 +2,23 @@
 repository's Hydra configs (``configs/train.yaml`` with ``dataset=tabletop preprocess=<name>``), for LeRobot's command
 line (``--policy.preprocess=argus``). A trained head never needs them: its ``config.json`` holds the composed node.
 
-:func:`config_dir` is the one place the project finds its configs: ``$ARGUS_CONFIG_DIR``, else the checkout holding
-this package, else ``./configs``.
+The configs are found by :func:`training.configs.config_dir` (``$ARGUS_CONFIG_DIR``, else the checkout, else ``./configs``).
 """
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 from typing import Any
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-__all__ = ["CONFIG_DIR_ENV", "DEFAULT_PRESET", "compose_preset", "config_dir"]
+from training.configs import config_dir
 
-CONFIG_DIR_ENV = "ARGUS_CONFIG_DIR"
+__all__ = ["DEFAULT_PRESET", "compose_preset"]
+
 DEFAULT_PRESET = "argus"
 """The preprocessing of a config that names none: ``configs/preprocess/argus.yaml`` composed for ``dataset=tabletop``."""
-
-
-def config_dir() -> Path:
-    """The Hydra config directory: ``$ARGUS_CONFIG_DIR``, else ``configs/`` of this checkout, else of the cwd."""
-    env = os.environ.get(CONFIG_DIR_ENV)
-    for c in (env, Path(__file__).resolve().parents[1] / "configs", Path.cwd() / "configs"):
-        if c and (Path(c) / "train.yaml").is_file():
-            return Path(c)
-    where = f"{CONFIG_DIR_ENV}={env!r} has no train.yaml" if env else "no configs/train.yaml beside the package or in the cwd"
-    raise ValueError(f"the project's configs were not found ({where}): run from the repository root or set "
-                     f"{CONFIG_DIR_ENV}=<checkout>/configs")
 
 
 def compose_preset(spec: str | None) -> dict[str, Any]:

@@ -42,7 +42,7 @@ import torch
 
 from argus.cli import run_tool
 from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, calibration_keys
-from policies.presets import config_dir
+from training.configs import config_dir
 
 log = logging.getLogger("argus.cache")
 

@@ -2,7 +2,7 @@
 
 The study is not installed; it runs from a checkout and reads that checkout's ``configs/`` (Hydra, the study
 rows), ``train.py`` / ``eval.py`` (launched per cell) and ``checkpoints/`` (the committed benchmark VGGT). The
-checkout is the one holding :func:`policies.presets.config_dir` (``$ARGUS_CONFIG_DIR`` points it at another: the
+checkout is the one holding :func:`training.configs.config_dir` (``$ARGUS_CONFIG_DIR`` points it at another: the
 project's one environment variable for it). Result and output paths given on the command line stay relative to the
 working directory, as for every tool of the project.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from argus_bench import benchmark_of
-from policies.presets import config_dir
+from training.configs import config_dir
 
 __all__ = ["STUDY_TASKS", "benchmark_dir", "cell_path", "checkpoints_dir", "config_dir", "eval_script", "repo_root", "train_script"]
 

@@ -41,6 +41,7 @@ from argus.models.vggt.config import VGGTConfig
 from argus.models.vggt.loading import EXPORT_META
 from argus.models.vggt.model import VGGT
 from argus.models.vggt.pose_encoding import pose_encoding_to_extri_intri
+from training.configs import config_dir
 from training.engine import (
     EMA, MetricsLog, load_checkpoint, lr_schedule, restore_training_state, save_checkpoint, seed_everything, training_state,
 )
@@ -336,9 +337,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     args = list(sys.argv[1:] if argv is None else argv)
-    cfg_dir = Path(__file__).resolve().parents[2] / "configs"
-
     def body() -> None:
+        cfg_dir = config_dir()
         if not (cfg_dir / "vggt_finetune.yaml").is_file():
             raise ValueError(f"configs/vggt_finetune.yaml not found under {cfg_dir}: run from the repository checkout")
         with initialize_config_dir(config_dir=str(cfg_dir), version_base="1.3"):
