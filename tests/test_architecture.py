@@ -117,12 +117,14 @@ def test_the_cycle_check_sees_re_exports_and_function_imports():
 
 
 def test_loading_a_head_does_not_import_the_run_machinery():
-    """``policies`` (what ``from_pretrained`` and the LeRobot plugin import) pulls in neither runner/ nor study/."""
+    """``policies`` (what ``from_pretrained`` and the LeRobot plugin import) pulls in neither runner/ nor study/ nor the
+    training engine (only ``training.configs``, where the configs live, for the named presets)."""
     import subprocess
     import sys
 
     code = ("import sys, policies, policies.lerobot_pipeline\n"
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('runner', 'study', 'training'))\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('runner', 'study')\n"
+            "             or (m.startswith('training.') and m != 'training.configs'))\n"
             "print(bad)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=300)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr[-2000:]
