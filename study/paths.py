@@ -9,12 +9,14 @@ working directory, as for every tool of the project.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from argus_bench import benchmark_of
 from policies.presets import config_dir
 
-__all__ = ["STUDY_TASKS", "benchmark_dir", "cell_path", "checkpoints_dir", "config_dir", "eval_script", "repo_root", "train_script"]
+__all__ = ["FAULTS_DIR", "STUDY_TASKS", "benchmark_dir", "cell_path", "checkpoints_dir", "config_dir", "eval_script", "fault_levels",
+           "fault_path", "repo_root", "train_script"]
 
 
 def repo_root() -> Path:
@@ -58,3 +60,27 @@ def cell_path(results_dir: str | Path, task: str, regime: str, method: str, seed
     if int(seed) < 0:
         raise ValueError(f"seed must be >= 0; got {seed}")
     return Path(results_dir) / benchmark_dir(task) / str(task) / str(regime) / str(method) / f"seed{int(seed)}.json"
+
+
+FAULTS_DIR = "faults"
+"""The fault sweep's folder under ``results/`` (``python -m study faults``: :mod:`study.faults`)."""
+
+
+def fault_path(results_dir: str | Path, task: str, regime: str, method: str, seed: int, fault: str, level: int) -> Path:
+    """One fault-sweep file: ``<results_dir>/faults/[<benchmark>/]<task>/<regime>/<method>/seed<S>/<fault>_<level>.json``
+    (:func:`cell_path`'s folders; ``none_0.json``: the clean run)."""
+    if not str(fault).isalpha() or int(level) < 0:
+        raise ValueError(f"fault must be a fault's name and level >= 0; got {fault!r}, {level!r}")
+    return cell_path(Path(results_dir) / FAULTS_DIR, task, regime, method, seed).with_suffix("") / f"{fault}_{int(level)}.json"
+
+
+@functools.lru_cache(maxsize=None)
+def fault_levels(name: str) -> int:
+    """How many levels ``configs/fault/<name>.yaml`` lists under ``severities`` (levels 1..n; level 0 = clean)."""
+    from omegaconf import OmegaConf
+
+    from argus_bench.faults import FAULTS
+
+    if name not in FAULTS:
+        raise ValueError(f"faults must be among {[f for f in FAULTS if f != 'none']}; got {name!r}")
+    return len(OmegaConf.load(config_dir() / "fault" / f"{name}.yaml").get("severities") or [])

@@ -1,4 +1,5 @@
-"""The study's figures (matplotlib, headless): success per region, learning curves, success vs demonstrations.
+"""The study's figures (matplotlib, headless): success per region, learning curves, success vs demonstrations,
+success under faults.
 One panel per (task, regime); a method keeps its colour and its table label (:func:`study.rows.label`)."""
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from study.report.cells import BENCHMARK_LABELS, Cell, Curves, is_demos_regime, 
 from study.rows import label, order_key
 from study.rows import rows as study_rows
 
-__all__ = ["PANELS_PER_ROW", "curves_figure", "demos_figure", "study_figure"]
+__all__ = ["PANELS_PER_ROW", "curves_figure", "demos_figure", "faults_figure", "study_figure"]
 
 PANELS_PER_ROW = 4
 
@@ -88,18 +89,18 @@ def _grid(plt, n: int, height: float):
     return fig, axes, nrows
 
 
-def _legend_below(fig, axes, nrows: int, out: str | Path) -> Path:
+def _legend_below(fig, axes, nrows: int, out: str | Path, fontsize: float = 8) -> Path:
     """One legend for the figure, under the panels (never over an axis), then save."""
     handles = {}
     for ax in axes.flat:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(lab, h)
     width, inch = fig.get_size_inches()
-    per = 0.6 + 0.065 * max((len(k) for k in handles), default=1)  # inches a legend entry takes at 8 pt
+    per = (0.6 + 0.065 * max((len(k) for k in handles), default=1)) * fontsize / 8  # inches a legend entry takes
     ncol = max(1, min(4, len(handles), int(width // per)))  # no label runs off the page
     rows = -(-len(handles) // ncol)
-    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, min(0.45, (0.2 + 0.18 * rows) / inch), 1, 1))
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=ncol, fontsize=fontsize, frameon=False)
+    fig.tight_layout(rect=(0, min(0.45, (0.2 + 0.18 * rows * fontsize / 8) / inch), 1, 1))
     return _save(fig, out, tight=False)
 
 
@@ -152,3 +153,38 @@ def demos_figure(points: Mapping[tuple[str, str, str], Sequence[tuple[int, float
         ax.set_title(f"{task}, {regime} regime", fontsize=10)
         ax.grid(alpha=0.3)
     return _legend_below(fig, axes, nrows, out)
+
+
+def faults_figure(panels: Sequence[tuple[str, Mapping[str, Mapping[str, np.ndarray | None]]]], out: str | Path) -> Path:
+    """Success vs fault level, one panel per (task, regime, fault), two panels a row (legible at README width), one line
+    per method with its 95% band; the training cameras dashed in the method's colour where given.
+
+    ``panels``: ``[(title, {method: {"levels": [L], "success": [L], "lo": [L], "hi": [L], "train": [L] or None}})]``, in %.
+    """
+    plt = _pyplot()
+    if not panels:
+        raise ValueError("panels must hold at least one fault panel; got none")
+    ncols = min(2, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.3 * ncols, 2.9 * nrows + 0.9), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.axis("off")
+    colour = _colours(plt, [m for _, lines in panels for m in lines])
+    dashed = False
+    for ax, (title, lines) in zip(axes.flat, panels):
+        for m in sorted(lines, key=order_key):
+            d = lines[m]
+            ax.plot(d["levels"], d["success"], marker="o", ms=3, color=colour[m], label=label(m))
+            ax.fill_between(d["levels"], d["lo"], d["hi"], color=colour[m], alpha=0.15, lw=0)
+            if d.get("train") is not None:
+                ax.plot(d["levels"], d["train"], ls="--", lw=1, color=colour[m])
+                dashed = True
+        ax.set_xticks(sorted({int(x) for d in lines.values() for x in d["levels"]}))
+        ax.set_xlabel("level (0 = clean)", fontsize=9)
+        ax.set_ylabel("success (%)", fontsize=9)
+        ax.set_ylim(0, 105)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    if dashed:  # one legend entry for the dashed lines, in grey (the method's colour says whose)
+        axes.flat[0].plot([], [], ls="--", color="grey", label="training cameras (fixed regime)")
+    return _legend_below(fig, axes, nrows, out, fontsize=10)  # shown at README width: larger than the others' 8 pt

@@ -4,7 +4,9 @@
         [protocol=configs/study/protocol.yaml]
         docs/results.md opens with the protocol section: the headline tables from the protocol cells only
         (study.protocol: sealed layouts, the protocol's recipe, a clean training commit), with crossed-bootstrap
-        intervals (study.report.intervals); every other cell file is exploratory and follows, as it always read:
+        intervals (study.report.intervals); then the Faults section from <results_dir>/faults/ (python -m study
+        faults: success and retention per fault and level, results_faults.png, the issue's goals: study.report.faults);
+        every other cell file is exploratory and follows, as it always read:
         every cell file <results_dir>/<task>/<regime>/<method>/seed<S>.json -> (per task and
         regime: methods x regions, successes averaged over seeds, mean +- s.e. over the five regions, the
         seeds and training time of each row), the bar chart beside it (results.png), the learning curves and
@@ -29,6 +31,7 @@ from study.report.cells import Cell, demos_points, load_cells, load_curves
 from study.report.intervals import METHOD_LINE
 from study.report.protocol_tables import protocol_markdown, summaries_markdown
 from study.report.charts import curves_figure, demos_figure, study_figure
+from study.report.faults import faults_markdown
 from study.report.readme import rewrite_block
 from study.report.reconstruction import committed_checkpoints, reconstruction_markdown
 from study.report.tables import curves_markdown, demos_markdown, headline_markdown, offset_table, report, study_markdown
@@ -67,6 +70,7 @@ def study_report(results_dir: str | Path = "results", out: str | Path = "docs/re
     if apart:  # sealed cells that miss the protocol: say why, each
         head += ["Cells of other layout families that miss the protocol (in the exploratory tables):", "",
                  *(f"- `{c.path.as_posix()}`: {'; '.join(why)}" for c, why in apart), ""]
+    head += faults_markdown(results_dir, out.with_name(out.stem + "_faults.png"))  # the fault sweep's files (results/faults/)
     png = study_figure(cells or chosen, out.with_suffix(".png"))
     if not cells:
         atomic_write_text("\n".join(head + [EXPLORATORY, "", "None: every cell file is a protocol cell."]) + "\n", out)
