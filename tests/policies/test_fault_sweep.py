@@ -9,7 +9,6 @@ import shlex
 import sys
 from pathlib import Path
 
-import pytest
 from conftest import REPO
 
 from argus_bench.evaluate import EVAL_CAMERAS, EvalResult, eval_seeds, portable_path

@@ -168,8 +168,9 @@ def test_with_no_protocol_cells_the_report_is_the_committed_one_under_explorator
     text = md.read_text()
     proto, explo = text.split("\n" + EXPLORATORY, 1)
     assert explo == (REPO / "docs" / "results.md").read_text()[len(TITLE):]
-    assert [l for l in proto.split("## Protocol\n", 1)[1].splitlines() if l] == [
-        next(l for l in proto.splitlines() if l.startswith("No protocol cells yet"))]
+    proto, faults = proto.split("## Protocol\n", 1)[1].split("## Faults\n")
+    assert [l for l in proto.splitlines() if l] == [next(l for l in proto.splitlines() if l.startswith("No protocol cells yet"))]
+    assert [l for l in faults.splitlines() if l] == [next(l for l in faults.splitlines() if l.startswith("No fault files yet"))]
 
 
 # -- the grid's sealed cells -----------------------------------------------------------------------------------------
