@@ -15,6 +15,7 @@ __all__ = ["TOOLS", "main"]
 
 TOOLS: dict[str, tuple[str, str]] = {
     "run": ("study.grid", "train and evaluate the grid's missing cells (run curves: the learning curves)"),
+    "search": ("study.search", "the protocol's tuning search: train a stage's missing settings (search report: decide)"),
     "report": ("study.report.cli", "docs/results.md, its charts and the README table from the result files"),
     "offline": ("study.offline", "a checkpoint's action-chunk error on dataset frames"),
     "reconstruction": ("study.reconstruction_eval", "the RGB-only VGGT against sensor depth, in canonical views"),
