@@ -183,7 +183,10 @@ def run_search(plan: SearchPlan, stage: str | None, methods: Sequence[str], jobs
     cell under the metric's faults. Returns ``{"done", "skipped", "failed", "todo", "notes"}``."""
     groups, notes = stage_plan(plan, stage, methods, results_dir, experiment)
     for n in notes:
-        print(f"# {n}") if dry_run else log.warning("%s", n)
+        if dry_run:
+            print(f"# {n}")
+        else:
+            log.warning("%s", n)
     out: dict[str, list] = {"done": [], "skipped": [], "failed": [], "todo": [], "notes": notes}
     for folder, cells, ov in groups:
         r = run_study(cells, experiment, Path(runs_dir) / folder, Path(results_dir) / folder, jobs, [*ov, *extra], dry_run)
@@ -284,9 +287,10 @@ def report(plan: SearchPlan, results_dir: str | Path = "results/search") -> tupl
 def _recipe_file(plan: SearchPlan, base: str, setting: Setting, method: str, bench: str) -> str:
     from omegaconf import OmegaConf
 
-    root = str(OmegaConf.load(config_dir() / "experiment" / f"{base}.yaml").dataset.default_root)
+    raw = OmegaConf.to_container(OmegaConf.load(config_dir() / "experiment" / f"{base}.yaml"), resolve=False)
+    root = str(raw["dataset"]["default_root"])  # the interpolation as written (${paths.data_dir}/..._cpu64)
     s, c = setting.px, float(setting.crop)
-    body = [f"# @package _global_", f"# Protocol v1: {method}'s recipe on {bench}, chosen by the tuning search "
+    body = ["# @package _global_", f"# Protocol v1: {method}'s recipe on {bench}, chosen by the tuning search "
             f"(results/search/summary.md): {setting.name}.", "defaults:", f"  - {base}", "", f"steps: {setting.steps}",
             "policy:", f"  crop_ratio: {c}", "dataset:", "  canonical:", f"    crop_ratio: {c}", f"    image_size: [{s}, {s}]"]
     if s != RECORDED_PX:

@@ -167,3 +167,50 @@ def test_bad_arguments_exit_2_with_one_line(capsys):
     assert "stage must be one of image_size, crop, steps, robust" in capsys.readouterr().err
     assert main(["rows=dp_kyc", "dry_run=true"]) == 2
     assert "rows must be among the search rows" in capsys.readouterr().err
+
+
+def test_the_printed_recipe_trains_what_the_search_trained(tmp_path, monkeypatch):
+    """A recipe file as ``search report`` prints it composes into the config of the search's own command (the
+    validation seed aside): freezing the recipe changes nothing the search chose."""
+    import shutil
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from study.search import recipes_text
+
+    monkeypatch.delenv("ARGUS_DATA_DIR", raising=False)
+    win = Setting(96, 1.0, 7000)
+    text = recipes_text(PLAN, {m: win for m in PLAN.rows}, None)
+    head = "# configs/experiment/protocol_v1_dp_argus.yaml\n"
+    body = text[text.index(head) + len(head):].split("\n\n# configs/")[0] + "\n"
+    assert OmegaConf.create(text[: text.index("\n\n")]).experiments.tabletop.dp_argus == "protocol_v1_dp_argus"
+    conf = tmp_path / "configs"
+    shutil.copytree(REPO / "configs", conf)
+    (conf / "experiment" / "protocol_v1_dp_argus.yaml").write_text(body)
+    cell = StudyCell("pick_place", "fixed", "dp_argus", 0)
+    search = [o for o in setting_overrides(PLAN, win, cell) if not o.startswith("final_eval.")]
+    keys = ("steps", "policy", "dataset", "preprocess")
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        a = compose("train", overrides=["experiment=protocol_v1_dp_argus", "row=dp_argus", "dataset.task=pick_place"])
+        b = compose("train", overrides=["experiment=cpu", "row=dp_argus", "dataset.task=pick_place", *search])
+    assert {k: OmegaConf.to_container(a[k], resolve=True) if k != "steps" else a[k] for k in keys} == \
+        {k: OmegaConf.to_container(b[k], resolve=True) if k != "steps" else b[k] for k in keys}
+    assert a.dataset.root == "data/tabletop_pick_place_fixed_cpu96" and a.steps == 7000
+
+
+def test_the_robust_stage_starts_from_dp_argus_choice_and_scores_the_metrics_faults(tmp_path, capsys):
+    res = tmp_path / "search"
+    with pytest.raises(ValueError, match="stage=robust starts from dp_argus's chosen recipe"):
+        stage_plan(PLAN, "robust", [], res)
+    for s in (S64, Setting(96, 0.9, 3500), Setting(128, 0.9, 3500), Setting(64, 1.0, 3500), Setting(64, 0.9, 7000)):
+        _write(res, s, "dp_argus", 150 if s == S64 else 100)
+    lines = _dry(capsys, "stage=robust", f"results_dir={res}")
+    train = [ln for ln in lines if "train.py" in ln]
+    evals = [ln for ln in lines if "eval.py" in ln]
+    assert len(train) == 4 and len(evals) == 4 * 4  # 2 options x 2 seeds; each: extrinsic 2, 3, depth 1, dropout 2
+    one = _line(train, "/robust/s64_crop0.9_steps3500_ext1.0-1.0_depth1/pick_place/fixed/dp_argus_robust/seed0.json")
+    assert one[-2:] == ["preprocess.augment.extrinsic=[{translation_cm:1.0,rotation_deg:1.0}]",
+                        "preprocess.augment.depth=[{noise:1,holes:0.01}]"]
+    ev = _line(evals, "ext2.0-2.0_depth2/pick_place/fixed/dp_argus_robust/faults/seed1_extrinsic3.json")
+    assert {"fault=extrinsic", "fault.severity=3", "env.seed=1", "env.episodes_per_region=10"} <= set(ev)

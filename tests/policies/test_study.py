@@ -221,7 +221,8 @@ def test_a_row_file_without_its_block_or_name_is_refused(tmp_path):
 BAD_VALUES = {"run": ["seeds=x"], "report": ["study", "results_dir=/nonexistent/results"],
               "offline": ["checkpoint=x.pt", "root=y", "frames=many"], "reconstruction": ["layouts=many"],
               "figures": ["task=fly"], "stem-probe": ["frames=0"], "mw-views": ["layouts=0"],
-              "grasp-probe": ["expert=true", "task=fly"], "position-probe": ["method=dp_argus", "task=fly"]}
+              "grasp-probe": ["expert=true", "task=fly"], "position-probe": ["method=dp_argus", "task=fly"],
+              "search": ["stage=size"]}
 
 
 @pytest.mark.parametrize("tool", sorted(BAD_VALUES))
@@ -246,7 +247,7 @@ def test_python_m_study_lists_the_tools_and_the_module_spellings_still_run(monke
     listed = subprocess.run([sys.executable, "-m", "study"], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert listed.returncode == 0 and [ln.split()[0] for ln in listed.stdout.splitlines()[2:]] == list(TOOLS)
     assert study_main(["nope"]) == 2
-    assert capsys.readouterr().err == "error: tool must be one of run, report, offline, reconstruction, figures, stem-probe, mw-views, " \
+    assert capsys.readouterr().err == "error: tool must be one of run, search, report, offline, reconstruction, figures, stem-probe, mw-views, " \
         "grasp-probe, position-probe; " \
         "got 'nope' (python -m study lists them)\n"
     monkeypatch.setattr(sys, "argv", ["study.report", "colour=red"])  # python -m study.report colour=red: a thin alias
