@@ -33,6 +33,7 @@ from torch import Tensor, nn
 
 from argus.schema import CAMERA_PREFIX, IMAGE_PREFIX, calibration_keys, depth_key, image_key, is_calibration_key, is_depth_key
 from policies.common import gather_views
+from policies.framing import Frame, make_frame
 from policies.pointcloud import check_box, crop_to_box, farthest_point_sample, lift_depth
 
 PRECOMPUTED_VIEWS = "observation.images.argus_precomputed"
@@ -70,6 +71,7 @@ class Preprocess(nn.Module):
         if not cameras or not all(isinstance(c, str) and c for c in cameras):
             raise ValueError(f"cameras must be a non-empty list of camera names (e.g. ['cam0', 'cam1']); got {cameras!r}")
         self.cameras = cameras
+        self.frame: Frame | None = None  # raw-camera views framed on the canonical box (policies.framing), or as recorded
 
     def required_features(self) -> list[str]:
         """Dataset feature keys this preprocessing needs."""
@@ -103,22 +105,46 @@ class Preprocess(nn.Module):
         """Output view names -> ``(C, h, w)`` for raw images of ``image_size``."""
         raise NotImplementedError
 
+    def gather(self, batch: Mapping[str, Tensor], calibration: bool = False, depth: bool = False) -> dict[str, Tensor | None]:
+        """:func:`policies.common.gather_views`, framed when ``frame`` is set: images (bilinear) and depth (nearest)
+        through each frame's window ``window [B, T, V, 4]`` (also returned), ``K`` that of the framed view."""
+        framed = self.frame is not None
+        v = gather_views(batch, self.cameras, calibration=calibration or framed, depth=depth, where=f"preprocess={self.name}")
+        if framed:
+            v["images"], v["depth"], v["window"] = self.frame(v["images"], v["K"], v["T_world_cam"], v["depth"])
+            v["K"] = self.frame.intrinsics(v["K"], v["window"])
+        return v
+
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
         """``batch`` ``[B, T, ...]`` streams -> ``{"views": [B, T, N, C, h, w]}`` (plus head-specific extras)."""
         raise NotImplementedError
 
 
 class NonePreprocess(Preprocess):
-    """The raw camera images, one view per camera."""
+    """The raw camera images, one view per camera.
+
+    Args:
+        cameras: dataset camera names.
+        frame: None (the views as recorded) or ``{box, margin, size}``: each view cropped to the projection of
+            ``box`` (the dataset's canonical box) with the canonical camera's ``margin`` and resampled to ``size``
+            (:mod:`policies.framing`; the protocol's ``framed64``). Framing reads each frame's calibration.
+    """
 
     name = "none"
+    channels = 3  # of a view
+
+    def __init__(self, cameras: Sequence[str], frame: Mapping[str, object] | None = None) -> None:
+        super().__init__(cameras)
+        self.frame = make_frame(frame)
+        if self.frame is not None:
+            self.requires_calibration = True  # the window follows each frame's camera
 
     def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
-        return {c: (3, *image_size) for c in self.cameras}
+        size = image_size if self.frame is None else self.frame.size
+        return {c: (self.channels, *size) for c in self.cameras}
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
-        v = gather_views(batch, self.cameras, calibration=False, where=f"preprocess={self.name}")
-        return {"views": v["images"]}
+        return {"views": self.gather(batch)["images"]}
 
 
 def _positive_int(value: object, name: str, what: str) -> int:
@@ -139,13 +165,16 @@ class RGBDPreprocess(NonePreprocess):
     Args:
         cameras: dataset camera names.
         depth_range: ``(lo, hi)`` metres mapped to [0, 1], ``0 <= lo < hi``.
+        frame: as :class:`NonePreprocess`; the depth is framed with the image's window, nearest-neighbour.
     """
 
     name = "rgbd"
     requires_depth = True
+    channels = 4
 
-    def __init__(self, cameras: Sequence[str], depth_range: Sequence[float] = (0.0, 2.0)) -> None:
-        super().__init__(cameras)
+    def __init__(self, cameras: Sequence[str], depth_range: Sequence[float] = (0.0, 2.0),
+                 frame: Mapping[str, object] | None = None) -> None:
+        super().__init__(cameras, frame)
         try:
             lo, hi = (float(x) for x in depth_range)
         except (TypeError, ValueError):
@@ -154,9 +183,6 @@ class RGBDPreprocess(NonePreprocess):
             raise ValueError(f"depth_range must be [lo, hi] metres with 0 <= lo < hi (mapped to [0, 1]); got {depth_range!r}")
         self.depth_range = (lo, hi)
 
-    def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
-        return {c: (4, *image_size) for c in self.cameras}
-
     def normalize_depth(self, depth: Tensor) -> Tensor:
         """``depth [...]`` metres -> the depth channel ``[...]`` in [0, 1] (0 where there is no measurement)."""
         lo, hi = self.depth_range
@@ -164,7 +190,7 @@ class RGBDPreprocess(NonePreprocess):
         return torch.where(valid, ((depth - lo) / (hi - lo)).clamp(0.0, 1.0), torch.zeros_like(depth))
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
-        v = gather_views(batch, self.cameras, calibration=False, depth=True, where=f"preprocess={self.name}")
+        v = self.gather(batch, depth=True)  # framed: depth through the same window, nearest (no mixed values)
         img = v["images"]
         return {"views": torch.cat([img, self.normalize_depth(v["depth"]).to(img.dtype)[:, :, :, None]], dim=3)}
 
@@ -233,14 +259,17 @@ class KYCPreprocess(Preprocess):
             moves at the same rate, so the input's scale sets how fast the ray term grows beside RGB's; with
             constant rays (fixed regime) that term is a learned positional pattern ahead of the spatial softmax
             (results/diagnosis/kyc_fixed/README.md).
+        frame: as :class:`NonePreprocess` (the rays are those of the framed view's pixels).
     """
 
     name = "kyc"
     requires_calibration = True
     default_action_mode = "relative"  # KYC's recipe: actions relative to the end effector
 
-    def __init__(self, cameras: Sequence[str], shared_encoder: bool = False, ray_scale: float = 1.0) -> None:
+    def __init__(self, cameras: Sequence[str], shared_encoder: bool = False, ray_scale: float = 1.0,
+                 frame: Mapping[str, object] | None = None) -> None:
         super().__init__(cameras)
+        self.frame = make_frame(frame)
         if not isinstance(shared_encoder, bool):
             raise ValueError(f"shared_encoder must be true or false; got {shared_encoder!r}")
         if isinstance(ray_scale, bool) or not isinstance(ray_scale, (int, float)) or not 0 < ray_scale < float("inf"):
@@ -249,12 +278,12 @@ class KYCPreprocess(Preprocess):
         self.ray_scale = float(ray_scale)
 
     def view_specs(self, image_size: tuple[int, int]) -> dict[str, tuple[int, int, int]]:
-        return {c: (9, *image_size) for c in self.cameras}
+        return {c: (9, *(image_size if self.frame is None else self.frame.size)) for c in self.cameras}
 
     def forward(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
         from argus.geometry import plucker_rays
 
-        v = gather_views(batch, self.cameras, calibration=True, where=f"preprocess={self.name}")
+        v = self.gather(batch, calibration=True)  # framed: K is the framed view's, so the rays follow the crop
         img = v["images"]
         rays = plucker_rays(v["K"], v["T_world_cam"], tuple(img.shape[-2:]))  # [B, T, V, 6, H, W]
         return {"views": torch.cat([img, (self.ray_scale * rays).to(img.dtype)], dim=3)}

@@ -4,3 +4,5 @@
 _target_: policies.preprocess.RGBDPreprocess
 cameras: ${dataset.cameras}
 depth_range: [0.0, 2.0]         # metres -> [0, 1]: the scene (0.4-1.5 m from both benchmarks' cameras) in (0.2, 0.75)
+frame: null                     # or {box, margin, size}: each raw view cropped to the canonical box's projection with the
+                                # canonical margin, resized to size (policies.framing); preset preprocess=rgbd_framed

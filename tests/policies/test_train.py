@@ -166,7 +166,7 @@ def test_batched_and_one_at_a_time_evaluation_agree(bench_dataset_root, tmp_path
     assert len({tuple(np.round(e["final_state"], 4)) for e in one.episodes}) == len(one.episodes)
 
 
-@pytest.mark.parametrize("preprocess", ["none", "kyc", "argus", "vista_depth"])
+@pytest.mark.parametrize("preprocess", ["none", "kyc", "argus", "vista_depth", "none_framed"])
 def test_the_env_feeds_a_head_what_training_fed_it(bench_dataset_root, tmp_path, preprocess):
     """A training layout replayed in the env: its first observation, through the evaluation path
     (to_policy_observation -> select_action), gives the head the same views and the same first action
