@@ -5,5 +5,6 @@ _target_: policies.preprocess.KYCPreprocess
 cameras: ${dataset.cameras}
 shared_encoder: false           # true: one encoder for all cameras, as KYC's DP (docs/kyc.md)
 ray_scale: 1.0                  # factor on the ray channels (KYC's code: 1, unnormalised); row dp_kyc_ray_scaled: 0.1
-frame: null                     # or {box, margin, size}: each raw view cropped to the canonical box's projection with the
-                                # canonical margin, resized to size (policies.framing); preset preprocess=kyc_framed
+# Framed views (the rays follow the crop):
+#   '+preprocess.frame={box: ${dataset.canonical.box}, margin: ${dataset.canonical.margin}, size: [64, 64]}'
+# (policies.framing; left out here, not null, so the checkpoints trained before it keep their signature)

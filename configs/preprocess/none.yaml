@@ -1,5 +1,6 @@
 # Classical DP: the raw camera images, one encoder per camera.
 _target_: policies.preprocess.NonePreprocess
 cameras: ${dataset.cameras}
-frame: null                     # or {box, margin, size}: each raw view cropped to the canonical box's projection with the
-                                # canonical margin, resized to size (policies.framing); preset preprocess=none_framed
+# Framed views (the protocol's framed64): preprocess=none_framed, or on this preset
+#   '+preprocess.frame={box: ${dataset.canonical.box}, margin: ${dataset.canonical.margin}, size: [64, 64]}'
+# (policies.framing; left out here, not null, so the checkpoints trained before it keep their signature)

@@ -4,5 +4,6 @@
 _target_: policies.preprocess.RGBDPreprocess
 cameras: ${dataset.cameras}
 depth_range: [0.0, 2.0]         # metres -> [0, 1]: the scene (0.4-1.5 m from both benchmarks' cameras) in (0.2, 0.75)
-frame: null                     # or {box, margin, size}: each raw view cropped to the canonical box's projection with the
-                                # canonical margin, resized to size (policies.framing); preset preprocess=rgbd_framed
+# Framed views (the protocol's framed64): preprocess=rgbd_framed, or on this preset
+#   '+preprocess.frame={box: ${dataset.canonical.box}, margin: ${dataset.canonical.margin}, size: [64, 64]}'
+# (policies.framing; left out here, not null, so the checkpoints trained before it keep their signature)
