@@ -5,6 +5,8 @@ a head encodes, ``views [B, T, N, C, h, w]`` (N views, C channels), or (``output
 cloud ``points [B, T, N, 3]`` with its ``mask [B, T, N]``:
 
 - :class:`NonePreprocess`: the raw camera images, one view per camera (classical DP).
+  The raw-camera preprocessings (none, rgbd, kyc) take ``frame={box, margin, size}``: each view cropped per frame
+  to the canonical box's projection with the canonical margin and resampled (:mod:`policies.framing`).
 - :class:`ArgusPreprocess`: the ARGUS canonical render, one view (C = 3, + learned features, + the mask).
 - :class:`KYCPreprocess`: KYC (Jiang et al. 2025): each raw image with its per-pixel Plücker ray
   map (direction, moment; robot base frame) concatenated, C = 9.
