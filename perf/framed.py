@@ -50,7 +50,6 @@ def bench(args: dict) -> None:
     from hydra.utils import instantiate
     from PIL import Image
 
-    from argus.camera import _box_corners
     from argus_bench.evaluate import eval_seeds, to_policy_observation
     from argus_bench.tabletop.cameras import REGIONS
     from argus_bench.tabletop.env import TabletopEnv
