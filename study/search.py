@@ -40,7 +40,7 @@ from argus.cli import HELP, parse_kv, run, to_bool, to_int, to_list
 from study.grid import StudyCell, experiment_dataset_root, run_study
 from study.paths import config_dir, eval_script
 from study.rows import rows
-from study.search_plan import (RECORDED_PX, ROBUST_CONDITIONS, RobustOption, SearchPlan, Setting, StageResult, decide,
+from study.search_plan import (RECORDED_PX, ROBUST_CONDITIONS, RobustOption, SearchPlan, Setting, StageResult, decide, row_preprocess,
                                fault_file, framing_available, load_search, robust_dir, robust_options, robust_scores,
                                stage_settings, winners)
 
@@ -51,26 +51,30 @@ log = logging.getLogger("argus.study.search")
 
 STAGES = ("image_size", "crop", "steps", "robust")
 FRAMING_MISSING = "framed64 needs the raw-view framing option (preprocess.frame)"
+FRAMED_FROM_PX = 128
+"""framed<S>: the raw views are recorded at this size (the protocol's stage 1), then framed to S px."""
 
 
 def setting_overrides(plan: SearchPlan, setting: Setting, cell: StudyCell, experiment: str = "cpu") -> list[str]:
     """The train.py overrides of ``setting`` for ``cell``: the validation layouts and the setting's size, crop and
     steps; at a size other than :data:`~study.search_plan.RECORDED_PX`, demonstrations recorded at that size, in the
-    experiment's own root with ``_cpu64`` -> ``_cpu<S>``. ValueError for ``framed64`` until ``preprocess.frame`` exists."""
+    experiment's own root with ``_cpu64`` -> ``_cpu<S>``; ``framed<S>``: the row's ``<preprocess>_framed`` preset on
+    demonstrations recorded at :data:`FRAMED_FROM_PX`."""
     if setting.framed and not framing_available():
         raise ValueError(FRAMING_MISSING)
-    if setting.framed:  # the option exists: its preset is not known to this code yet
-        raise ValueError(f"{FRAMING_MISSING}: study/search.py does not pass it yet")
     s, c = setting.px, float(setting.crop)
     out = [f"final_eval.seed={plan.eval_seed}", *_eval_plan(plan), f"policy.crop_ratio={c}", f"dataset.canonical.crop_ratio={c}",
            f"dataset.canonical.image_size=[{s},{s}]", f"steps={int(setting.steps)}"]
-    if s != RECORDED_PX:
+    recorded = FRAMED_FROM_PX if setting.framed else s
+    if setting.framed:  # the raw views recorded at 128 px, each cropped to the canonical box and resized to s px
+        out.append(f"preprocess={row_preprocess(cell.method)}_framed")
+    if recorded != RECORDED_PX:
         root = experiment_dataset_root(cell.experiment(experiment), cell.task, cell.regime)
         tail = f"_cpu{RECORDED_PX}"
         if not root.endswith(tail):
             raise ValueError(f"dataset.default_root of experiment={cell.experiment(experiment)} must end with {tail} "
                              f"(the {RECORDED_PX} px recording); got {root!r}")
-        out += [f"dataset.generate.image_size={s}", f"dataset.default_root={root.removesuffix(tail)}_cpu{s}"]
+        out += [f"dataset.generate.image_size={recorded}", f"dataset.default_root={root.removesuffix(tail)}_cpu{recorded}"]
     return out
 
 

@@ -169,7 +169,8 @@ def load_search(path: str | Path | None = None) -> SearchPlan:
 
 
 @functools.lru_cache(maxsize=None)
-def _row_preprocess(method: str) -> str:
+def row_preprocess(method: str) -> str:
+    """The preprocessing group a study row selects (``none``, ``argus``, ``rgbd``, ...)."""
     from omegaconf import OmegaConf
 
     row = rows().get(method)
@@ -183,15 +184,12 @@ def _row_preprocess(method: str) -> str:
 
 def reads_raw_views(method: str) -> bool:
     """Whether the row's head reads the raw cameras (every preprocessing but ARGUS's canonical view)."""
-    return _row_preprocess(method) != "argus"
+    return row_preprocess(method) != "argus"
 
 
 def framing_available() -> bool:
-    """Whether the raw-view framing option (``preprocess.frame``) exists: ``framed64`` needs it."""
-    from omegaconf import OmegaConf
-
-    f = config_dir() / "preprocess" / "none.yaml"
-    return f.is_file() and "frame" in (OmegaConf.load(f) or {})
+    """Whether the raw-view framing option (``preprocess=<none|rgbd>_framed``) exists: ``framed64`` needs it."""
+    return (config_dir() / "preprocess" / "none_framed.yaml").is_file()
 
 
 def stage_settings(plan: SearchPlan, stage: str, method: str, incumbent: Setting) -> list[Setting]:

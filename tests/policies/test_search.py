@@ -15,7 +15,7 @@ from conftest import REPO
 
 from argus_bench.evaluate import EvalResult
 from study.grid import StudyCell
-from study.search import FRAMING_MISSING, main, report, setting_overrides, stage_plan
+from study.search import main, report, setting_overrides, stage_plan
 from study.search_plan import Setting, cell_files, load_search, winners
 
 PLAN = load_search()
@@ -67,12 +67,17 @@ def test_stage1_dry_run_commands_are_the_running_searchs(tmp_path, capsys, monke
     assert len(train) == 12 and all("seed=0" in ln for ln in train[:6]) and not any("framed" in ln for ln in lines)
 
 
-def test_framed64_is_refused_by_name_and_skipped_in_the_dry_run(capsys):
-    lines = _dry(capsys, "stage=image_size", "rows=dp_none", "results_dir=/nonexistent/search")
-    assert f"# skip sframed64_crop0.9_steps3500 (dp_none): {FRAMING_MISSING}" in lines
-    assert sum("train.py" in ln for ln in lines) == 12  # 64, 96, 128 still run
-    with pytest.raises(ValueError, match=r"framed64 needs the raw-view framing option \(preprocess.frame\)"):
-        setting_overrides(PLAN, Setting("framed64", 0.9, 3500), StudyCell("pick_place", "fixed", "dp_none", 0))
+def test_framed64_trains_the_framed_preset_on_128_px_demonstrations(capsys):
+    """framed64 (raw-camera rows only): the row's <preprocess>_framed preset on the demonstrations recorded at 128 px."""
+    lines = _dry(capsys, "stage=image_size", "rows=dp_none,dp_rgbd", "results_dir=/nonexistent/search")
+    assert sum("train.py" in ln for ln in lines) == 2 * 16  # 64, 96, 128, framed64 x 2 cells x 2 seeds, per row
+    ov = setting_overrides(PLAN, Setting("framed64", 0.9, 3500), StudyCell("pick_place", "fixed", "dp_none", 0))
+    assert ov[-3:] == ["preprocess=none_framed", "dataset.generate.image_size=128",
+                       "dataset.default_root=data/tabletop_pick_place_fixed_cpu128"]
+    assert "dataset.canonical.image_size=[64,64]" in ov
+    ov = setting_overrides(PLAN, Setting("framed64", 0.9, 3500), StudyCell("pick-place-v3", "fixed", "dp_rgbd", 1))
+    assert ov[-3:] == ["preprocess=rgbd_framed", "dataset.generate.image_size=128",
+                       "dataset.default_root=data/metaworld_pick-place-v3_fixed_cpu128"]
 
 
 def _write(res: Path, setting: Setting, method: str, total: int, drop: int = 0) -> None:
@@ -152,7 +157,7 @@ def test_the_summary_is_regenerated_from_the_files(tmp_path, capsys):
     assert first.startswith("# The tuning search") and "do not edit it" in first
     assert "| s64_crop0.9_steps3500 | 4/4 | 240 | 62.5% (150/240) |" in first
     assert "training cost: 12 cells, 2.00 h training (10.0 min per cell)" in first  # dp_argus: 3 settings x 4 cells
-    assert "framed64" in first and "incomplete (12/16 files)" in first  # raw rows wait for framed64
+    assert "framed64" in first and "incomplete (12/16 files)" in first  # raw rows wait for their framed64 cells
     (res / "summary.md").unlink()
     assert main(["report", f"results_dir={res}"]) == 0
     assert (res / "summary.md").read_text() == first
