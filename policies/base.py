@@ -13,19 +13,22 @@ module. Normalisation (min-max of state and action) lives inside the heads, not 
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import draccus
 import torch
 from huggingface_hub import save_torch_state_dict
-from hydra.utils import get_class, instantiate
+from hydra.utils import instantiate
 from lerobot.configs import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import DiffuserSchedulerConfig
+from lerobot.policies.factory import get_policy_class
 from safetensors.torch import load_file
 from torch import Tensor, nn
 
@@ -35,8 +38,8 @@ from policies.presets import compose_preset
 from policies.stats import compute_stats
 from policies.weights import load_weights, policy_state_dict
 
-__all__ = ["ArgusPolicyConfig", "ArgusPolicyMixin", "OPTIM_PRESET", "build_preprocess", "hydra_node", "preprocess_node",
-           "with_policy_defaults"]
+__all__ = ["ArgusPolicyConfig", "ArgusPolicyMixin", "OPTIM_PRESET", "build_preprocess", "config_dict", "config_from_dict",
+           "hydra_node", "policy_class", "preprocess_node"]
 
 OPTIM_PRESET: dict[str, Any] = {"lr": 1.0e-4, "betas": (0.95, 0.999), "eps": 1.0e-8, "weight_decay": 1.0e-6,
                                  "grad_clip_norm": 10.0, "scheduler": "cosine", "warmup_steps": 500}
@@ -235,15 +238,26 @@ class ArgusPolicyMixin:
         return model
 
 
-def with_policy_defaults(signature: Mapping[str, Any]) -> dict[str, Any]:
-    """The signature with its ``policy`` node completed by the head config's dataclass defaults: a run started
-    when the YAML restated fewer defaults has the same head as one whose node lists them all."""
-    out = dict(signature)
-    node = out.get("policy")
-    if isinstance(node, Mapping) and isinstance(node.get("_target_"), str):
-        try:
-            defaults = hydra_node(get_class(node["_target_"]))
-        except Exception:  # noqa: BLE001 - an unknown target compares as it is
-            defaults = {}
-        out["policy"] = {**defaults, **node}
-    return out
+# ------------------------------------------------------------------ a trained head as its config
+def config_dict(config: PreTrainedConfig) -> dict[str, Any]:
+    """``config`` as the JSON object LeRobot's ``config.json`` holds (``PreTrainedConfig._save_pretrained`` writes
+    exactly this): ``type``, the hyper-parameters, ``preprocess`` (the Hydra node) and the features (the dims)."""
+    return json.loads(json.dumps(draccus.encode(config, PreTrainedConfig)))  # plain lists, as config.json reads back
+
+
+def config_from_dict(data: Mapping[str, Any], where: str = "policy config") -> PreTrainedConfig:
+    """The config a :func:`config_dict` describes (as ``PreTrainedConfig.from_pretrained`` parses ``config.json``);
+    ValueError naming ``where`` without a registered ``type``."""
+    d = dict(data)
+    kind = d.pop("type", None)
+    try:
+        cls = PreTrainedConfig.get_choice_class(kind)
+    except Exception:  # noqa: BLE001 - draccus raises its own error types
+        raise ValueError(f"{where} must name a registered policy type (e.g. argus_dp, argus_dda); got type={kind!r}") from None
+    return draccus.decode(cls, d)
+
+
+def policy_class(config: PreTrainedConfig) -> type[nn.Module]:
+    """The policy class of a config (``argus_dp`` -> :class:`~policies.dp.DPPolicy`), as LeRobot resolves it:
+    ``policy_class(config)(config)`` is a head built from its config alone; train.py passes the parts it built."""
+    return get_policy_class(config.type)

@@ -2,8 +2,9 @@
 
 ``build(cfg)`` opens the dataset (made beforehand: :func:`runner.datasets.ensure_dataset`) with the ``delta_timestamps`` the head needs,
 instantiates the preprocessing and the head, checks that they go together, computes the
-normalisation statistics and, for ``precompute_views=true``, renders the canonical views once;
-``rebuild_policy(signature)`` rebuilds the head a checkpoint describes.
+normalisation statistics and, for ``precompute_views=true``, renders the canonical views once. The head's
+config then describes it alone (``config.preprocess`` holds the preprocessing's node, its features the dims):
+checkpoints store it and :func:`runner.checkpoint.policy_from_checkpoint` rebuilds the head from it.
 """
 
 from __future__ import annotations
@@ -18,16 +19,15 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
+from policies.base import ArgusPolicyConfig, policy_class
 from policies.common import ACTION, STATE
-from policies.dda import DiffuserActorHead
-from policies.dp import DiffusionPolicyHead
 from policies.features import dataset_image_size, delta_timestamps
 from policies.preprocess import ArgusPreprocess, Preprocess
 from policies.stats import compute_stats
 from runner.datasets import open_dataset_meta
 from runner.frames import InMemoryFrames, can_load_in_memory, precompute_views
 
-__all__ = ["build", "check_pairing", "make_policy", "rebuild_policy"]
+__all__ = ["build", "check_pairing", "make_policy"]
 
 log = logging.getLogger("argus.train")
 
@@ -90,39 +90,16 @@ def build(cfg: DictConfig, device: torch.device | None = None) -> dict[str, Any]
     policy = make_policy(pcfg, preprocess, state_dim, action_dim, image_size, stats)
     if device is not None:
         policy.to(device)
-    policy_sig = OmegaConf.to_container(cfg.policy, resolve=True)
-    for k in ("action_mode", "crop_ratio"):  # store what the preprocessing filled in: the checkpoint stays exact
-        if k in policy_sig and policy_sig[k] is None:
-            policy_sig[k] = getattr(pcfg, k)
-    signature = {
-        "policy": policy_sig,
-        "preprocess": OmegaConf.to_container(cfg.preprocess, resolve=True),
-        "state_dim": state_dim, "action_dim": action_dim, "image_size": list(image_size),
-    }
-    rec = getattr(getattr(preprocess, "layer", None), "reconstruction", None)
-    if rec is not None:  # its weights are not saved when its config rebuilds them: record what they were
-        signature["reconstruction"] = rec.identity()
     return {"dataset": dataset, "meta": meta, "preprocess": preprocess, "policy_config": pcfg, "policy": policy,
-            "signature": signature, "cfg": cfg}
+            "cfg": cfg}
 
 
 def make_policy(config: Any, preprocess: Preprocess, state_dim: int, action_dim: int, image_size: tuple[int, int],
                 stats: Mapping[str, Mapping[str, object]] | None = None) -> nn.Module:
     """Head for ``config`` (a :class:`~policies.dp.DPConfig` or :class:`~policies.dda.DDAConfig`) from parts already
-    built: a LeRobot policy (``argus_dp`` / ``argus_dda``) whose config then records the dims (set
-    ``config.preprocess`` to the preprocessing's Hydra node, as :func:`runner.build.build` does, for it to be
-    rebuilt from the config alone). ``DiffusionPolicyHead(config)`` builds everything from a complete config."""
-    name = getattr(config, "name", None)
-    if name == "dp":
-        return DiffusionPolicyHead(config, preprocess, state_dim, action_dim, image_size, stats)
-    if name == "dda":
-        return DiffuserActorHead(config, preprocess, state_dim, action_dim, image_size, stats)
-    raise ValueError(f"policy config must be a DPConfig or DDAConfig (name 'dp' / 'dda'); got {type(config).__name__}")
-
-
-def rebuild_policy(signature: Mapping[str, Any]) -> nn.Module:
-    """The policy a checkpoint's ``signature`` describes (weights still to be loaded)."""
-    preprocess = instantiate(OmegaConf.create(signature["preprocess"]))
-    pcfg = instantiate(OmegaConf.create(signature["policy"]))
-    pcfg.preprocess = dict(signature["preprocess"])
-    return make_policy(pcfg, preprocess, signature["state_dim"], signature["action_dim"], tuple(signature["image_size"]))
+    built: its policy class (:func:`policies.base.policy_class`, ``argus_dp`` / ``argus_dda``), whose config then
+    records the dims (set ``config.preprocess`` to the preprocessing's Hydra node, as :func:`build` does, for it to be
+    rebuilt from the config alone: ``policy_class(config)(config)``)."""
+    if not isinstance(config, ArgusPolicyConfig):
+        raise ValueError(f"policy config must be a DPConfig or DDAConfig (type argus_dp / argus_dda); got {type(config).__name__}")
+    return policy_class(config)(config, preprocess, state_dim, action_dim, image_size, stats)

@@ -13,18 +13,18 @@ import logging
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from torch import nn
 
 from argus.schema import is_depth_key
-from runner.build import rebuild_policy
 from policies.preprocess import ArgusPreprocess
-from policies.weights import check_reconstruction, ema_pairs, load_weights
-from runner.checkpoint import atomic_write_text, code_version, config_hash, load_checkpoint
+from runner.checkpoint import atomic_write_text, code_version, config_hash, load_checkpoint, policy_from_checkpoint
 from runner.distributed import available_cores, resolve_device
 
 log = logging.getLogger("argus.eval")
@@ -34,16 +34,16 @@ log = logging.getLogger("argus.eval")
 
 
 def load_policy(checkpoint: str | Path, device: str | torch.device = "cpu", use_ema: bool = True) -> tuple[nn.Module, dict]:
-    """Policy from a training checkpoint (config stored in it), EMA weights by default, in eval mode."""
+    """Policy from a training checkpoint (:func:`runner.checkpoint.policy_from_checkpoint`: its stored config through
+    its policy class), EMA weights by default, in eval mode; and the checkpoint dict."""
     ckpt = load_checkpoint(checkpoint, map_location="cpu")
-    policy = rebuild_policy(ckpt["signature"])
-    check_reconstruction(ckpt["signature"].get("reconstruction"), policy, checkpoint)
-    load_weights(policy, ckpt["model"], checkpoint)
-    if use_ema and ckpt.get("ema") is not None:
-        with torch.no_grad():
-            for _, p, s in ema_pairs(policy, ckpt["ema"]["shadow_params"], f"checkpoint {checkpoint}"):
-                p.copy_(s)
+    policy = policy_from_checkpoint(ckpt, checkpoint, use_ema)
     return policy.to(device).eval(), ckpt
+
+
+def trained_dims(policy: nn.Module) -> tuple[int, int, tuple[int, int]]:
+    """``(state_dim, action_dim, (H, W))`` a head was trained with: its config's features (the camera images' size)."""
+    return policy.config.dims(list(policy.preprocess.cameras))
 
 
 def override_sampler(policy: nn.Module, scheduler: str | None, steps: int | None, checkpoint: str | Path) -> dict | None:
@@ -237,13 +237,13 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
         raise ValueError(f"inference_steps must be a positive integer; got {steps!r}")
     sampler = override_sampler(policy, cfg.get("sampler"), steps, cfg["checkpoint"])
-    sig = ckpt["signature"]
+    state_dim, action_dim, image_size = trained_dims(policy)
     train_cfg = ckpt.get("config", {})
     cfg = {**cfg, "env": checkpoint_env(cfg["env"], train_cfg)}
     want = benchmark_dims(str(cfg["env"]["task"]))
-    if (sig["state_dim"], sig["action_dim"]) != want:
+    if (state_dim, action_dim) != want:
         raise ValueError(
-            f"checkpoint {cfg['checkpoint']} has state/action dims {sig['state_dim']}/{sig['action_dim']}; the benchmark "
+            f"checkpoint {cfg['checkpoint']} has state/action dims {state_dim}/{action_dim}; the benchmark "
             f"of {cfg['env']['task']!r} uses {want[0]}/{want[1]}: train it on that benchmark's dataset (dataset=tabletop / "
             "dataset=metaworld)"
         )
@@ -259,7 +259,7 @@ def evaluate_checkpoint(cfg: Mapping[str, Any]):
             "eval_seed": int(cfg["env"]["seed"])}
     if sampler is not None:
         meta["sampler"] = sampler
-    return run_benchmark(policy, cfg["env"], int(sig["image_size"][0]), cfg["out_dir"], method, device,
+    return run_benchmark(policy, cfg["env"], int(image_size[0]), cfg["out_dir"], method, device,
                          bool(cfg.get("progress", True)), meta, cfg.get("fault"))
 
 
@@ -318,26 +318,44 @@ def exclusive(lock: str | Path | None) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def final_evaluation(cfg: Any, checkpoint: str | Path, out_dir: str | Path):
-    """``final_eval`` of a training run: ``eval.py checkpoint=<last.pt>`` with the ``final_eval`` settings.
+@dataclass(frozen=True)
+class FinalEval:
+    """The ``final_eval`` of a training run: ``env`` (the run's env node with ``final_eval``'s regions, episodes, seed
+    and layouts), the ``method`` name, ``device``, ``progress``, the ``fault`` node, the ``lock`` file evaluations
+    take turns through, an extra ``results_file`` and the ``recipe`` train.py was composed from (study.protocol)."""
 
-    Writes ``results.json`` to ``out_dir``, and to ``final_eval.results_file`` when given (the study passes its cell's file).
+    env: dict[str, Any]
+    method: str = "policy"
+    device: str = "auto"
+    progress: bool = True
+    fault: dict[str, Any] | None = None
+    lock: str | None = None
+    results_file: str | None = None
+    recipe: Any = None
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> FinalEval:
+        """From a composed train config (``final_eval``, ``env``, ``method`` / ``task_name``, ``device``, ``progress``)."""
+        c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, Mapping) else dict(cfg)
+        fe = c["final_eval"]
+        env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed", "layouts") if fe.get(k) is not None}}
+        return cls(env=env, method=c.get("method") or c.get("task_name") or "policy", device=c.get("device", "auto"),
+                   progress=bool(c.get("progress", True)), fault=fe.get("fault"), lock=fe.get("lock"),
+                   results_file=fe.get("results_file"), recipe=fe.get("recipe"))
+
+
+def final_evaluation(fe: FinalEval, checkpoint: str | Path, out_dir: str | Path):
+    """A training run's final evaluation: ``eval.py checkpoint=<last.pt>`` with the :class:`FinalEval` settings.
+
+    Writes ``results.json`` to ``out_dir``, and to ``fe.results_file`` when given (the study passes its cell's file).
     """
-    from omegaconf import OmegaConf
-
-
-    c = OmegaConf.to_container(cfg, resolve=True)
-    fe, method = c["final_eval"], c.get("method") or c.get("task_name") or "policy"
-    env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed", "layouts") if fe.get(k) is not None}}
-    with exclusive(fe.get("lock")):
-        res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": env, "device": c.get("device", "auto"), "use_ema": True,
-                                   "method": method, "out_dir": str(out_dir), "progress": bool(c.get("progress", True)),
-                                   "fault": fe.get("fault")})
-    if fe.get("recipe") is not None:  # protocol hook: what train.py was composed from (train.py's recipe_record)
-        res.timing["recipe"] = fe["recipe"]
-    dest = fe.get("results_file")
-    if dest is not None:
-        log.info("results written to %s", atomic_write_text(res.to_json(), dest))
+    with exclusive(fe.lock):
+        res = evaluate_checkpoint({"checkpoint": str(checkpoint), "env": fe.env, "device": fe.device, "use_ema": True,
+                                   "method": fe.method, "out_dir": str(out_dir), "progress": fe.progress, "fault": fe.fault})
+    if fe.recipe is not None:  # protocol hook: what train.py was composed from (train.py's recipe_record)
+        res.timing["recipe"] = fe.recipe
+    if fe.results_file is not None:
+        log.info("results written to %s", atomic_write_text(res.to_json(), fe.results_file))
     log.info("final evaluation: %s", res.to_markdown().splitlines()[-1])
     return res
 
@@ -373,8 +391,8 @@ def machine() -> str:
     return f"cpu: {available_cores()} cores, {cpu}"
 
 
-def evaluate_during_training(policy: nn.Module, ema: Any, params: list, cfg: Any, out_dir: Path,
-                             image_size: tuple[int, int]) -> dict[str, float]:
+def evaluate_during_training(policy: nn.Module, ema: Any, params: list, env_cfg: Mapping[str, Any], method: str,
+                             out_dir: Path) -> dict[str, float]:
     """Evaluate the EMA weights mid-training at the training images' size (as ``eval.py`` does);
     restores the training weights afterwards."""
     device = next(policy.parameters()).device
@@ -383,7 +401,7 @@ def evaluate_during_training(policy: nn.Module, ema: Any, params: list, cfg: Any
         ema.copy_to(params)
     try:
         policy.eval()
-        res = run_benchmark(policy, cfg.env, int(image_size[0]), out_dir, str(cfg.get("task_name", "policy")), device, progress=False)
+        res = run_benchmark(policy, env_cfg, int(trained_dims(policy)[2][0]), out_dir, method, device, progress=False)
     finally:
         if ema is not None:
             ema.restore(params)

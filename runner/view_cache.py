@@ -105,11 +105,11 @@ def _frames_to_numpy(cols: Mapping[str, np.ndarray], features: Mapping[str, Any]
 
 def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int = 16, device: str = "auto") -> Path:
     """Write shard ``shard`` of ``num_shards`` (episodes ``e % num_shards == shard``); returns its root."""
-    from hydra.utils import instantiate
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from omegaconf import OmegaConf
 
     from argus.io import read_frames
+    from policies.base import build_preprocess
     from policies.common import depth_key, image_key
     from policies.features import batch_to_device
     from policies.preprocess import ArgusPreprocess
@@ -125,7 +125,7 @@ def build_shard(cfg: Any, shard: int = 0, num_shards: int = 1, batch_size: int =
         return out
     dev = resolve_device(device)
     meta = open_dataset_meta(cfg.dataset)
-    pre = instantiate(cfg.preprocess)
+    pre = build_preprocess(OmegaConf.to_container(cfg.preprocess, resolve=True))  # as a head's config builds it
     if not isinstance(pre, ArgusPreprocess):
         raise ValueError("the canonical-view cache needs preprocess=argus")
     if pre.trainable:

@@ -32,8 +32,8 @@ from torch import Tensor
 
 from argus.io import atomic_torch_save, atomic_write_text
 
-__all__ = ["EMA", "MetricsLog", "SCHEDULES", "load_checkpoint", "lr_lambda", "lr_schedule", "restore_training_state",
-           "rng_state", "save_checkpoint", "seed_everything", "set_rng_state", "training_state", "truncate_jsonl"]
+__all__ = ["EMA", "MetricsLog", "SCHEDULES", "check_format", "load_checkpoint", "lr_lambda", "lr_schedule", "read_checkpoint",
+           "restore_training_state", "rng_state", "save_checkpoint", "seed_everything", "set_rng_state", "training_state", "truncate_jsonl"]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -272,16 +272,25 @@ def save_checkpoint(path: str | Path, fmt: str, state: Mapping[str, Any], **extr
     return path
 
 
-def load_checkpoint(path: str | Path, fmt: str, kind: str = "a checkpoint of this trainer",
-                    map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Read a checkpoint and check its ``format``; ValueError naming the file and why it is not ``kind``."""
+def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> Any:
+    """``torch.load`` of a checkpoint file; ValueError naming the file when it is missing or unreadable."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"checkpoint must be an existing file; got {str(path)!r}")
     try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+        return torch.load(path, map_location=map_location, weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
         raise ValueError(f"checkpoint {path} could not be read ({type(e).__name__}: {e})") from None
+
+
+def load_checkpoint(path: str | Path, fmt: str, kind: str = "a checkpoint of this trainer",
+                    map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Read a checkpoint and check its ``format``; ValueError naming the file and why it is not ``kind``."""
+    return check_format(read_checkpoint(path, map_location), path, fmt, kind)
+
+
+def check_format(ckpt: Any, path: str | Path, fmt: str, kind: str = "a checkpoint of this trainer") -> dict[str, Any]:
+    """``ckpt`` when it is a dict of format ``fmt``; else ValueError naming the file ``path`` and what it holds."""
     if not isinstance(ckpt, dict) or ckpt.get("format") != fmt:
         got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
         raise ValueError(f"checkpoint {path} is not {kind} (expected format {fmt!r}; got {got!r})")

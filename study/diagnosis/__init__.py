@@ -25,10 +25,10 @@ def json_probe_main(argv: Sequence[str] | None, parse: Callable[[list[str]], dic
 def load_head(checkpoint: str, task: str = "", use_ema: bool = True) -> tuple[Any, dict[str, Any], str, int]:
     """A probe's trained head: ``(policy, checkpoint dict, its training task, its camera image size)``; ``task``, when
     given, must be that training task (ValueError naming both)."""
-    from runner.closed_loop import load_policy
+    from runner.closed_loop import load_policy, trained_dims
 
     policy, ckpt = load_policy(checkpoint, "cpu", use_ema)
     trained = str(ckpt["config"]["dataset"]["task"])
     if task and task != trained:
         raise ValueError(f"task must be the checkpoint's training task {trained!r} (or left out); got {task!r}")
-    return policy, ckpt, trained, int(ckpt["signature"]["image_size"][0])
+    return policy, ckpt, trained, int(trained_dims(policy)[2][0])

@@ -61,7 +61,7 @@ def test_an_unknown_family_is_refused_by_name():
 def test_a_final_evaluation_scores_and_records_the_family_it_was_given(bench_dataset_root, tmp_path):
     """train.py's final_eval with final_eval.layouts=sealed: the episodes are the sealed family's, the cell file says
     so, and it records the training code's dirty flag; the default stays the shared family."""
-    from runner.closed_loop import final_evaluation
+    from runner.closed_loop import FinalEval, final_evaluation
     from runner.train_loop import train
 
     run = tmp_path / "run"
@@ -70,7 +70,7 @@ def test_a_final_evaluation_scores_and_records_the_family_it_was_given(bench_dat
             "env.max_steps=1", "env.videos_per_region=0"]
     cfg = compose_train([*base, "final_eval.layouts=sealed", f"final_eval.results_file={tmp_path / 'sealed.json'}"])
     out = train(cfg)
-    final_evaluation(cfg, out["checkpoint"], run / "eval_final")
+    final_evaluation(FinalEval.from_config(cfg), out["checkpoint"], run / "eval_final")
     d = json.loads((tmp_path / "sealed.json").read_text())
     assert d["layouts"] == "sealed"
     assert [(e["region"], e["k"], e["object_seed"], e["camera_seed"]) for e in d["episodes"]] == \
@@ -78,7 +78,7 @@ def test_a_final_evaluation_scores_and_records_the_family_it_was_given(bench_dat
     assert isinstance(d["timing"]["dirty"], bool)
     assert d["timing"]["dirty"] == (d["timing"]["commit"] is None or d["timing"]["commit"].endswith("+dirty"))
     cfg = compose_train([*base, f"final_eval.results_file={tmp_path / 'shared.json'}"])
-    final_evaluation(cfg, out["checkpoint"], run / "eval_final2")
+    final_evaluation(FinalEval.from_config(cfg), out["checkpoint"], run / "eval_final2")
     d = json.loads((tmp_path / "shared.json").read_text())
     assert d["layouts"] == "shared"
     assert [(e["object_seed"], e["camera_seed"]) for e in d["episodes"]] == [eval_seeds(0, r, k) for r in ("fixed", "b") for k in range(2)]

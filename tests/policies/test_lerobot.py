@@ -51,6 +51,8 @@ def test_train_py_writes_a_pretrained_model_that_acts_as_its_checkpoint(syntheti
     from runner.build import build
     from policies.dda import DiffuserActorHead
     from policies.dp import DiffusionPolicyHead
+    from policies.base import config_dict
+    from runner.checkpoint import load_checkpoint
     from runner.closed_loop import load_policy
     from runner.train_loop import train
 
@@ -64,6 +66,10 @@ def test_train_py_writes_a_pretrained_model_that_acts_as_its_checkpoint(syntheti
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".pretrained_model")]  # no temporary left behind
     conf = json.loads((saved / "config.json").read_text())
     assert conf["type"] == f"argus_{head}" and conf["preprocess"]["_target_"].startswith("policies.preprocess.")
+    # one description of the head: the checkpoint stores the config.json that export writes, and load_policy rebuilds
+    # the head from it through its policy class (the config it then holds is that one again)
+    stored = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["policy_config"]
+    assert conf == stored
 
     cls = {"dp": DiffusionPolicyHead, "dda": DiffuserActorHead}[head]
     native = cls.from_pretrained(saved)
@@ -79,6 +85,7 @@ def test_train_py_writes_a_pretrained_model_that_acts_as_its_checkpoint(syntheti
     torch.testing.assert_close(act(native), act(ckpt), rtol=0, atol=0)
     assert not torch.equal(act(native), act(raw))  # it is the EMA, not the raw weights
     assert native.state_dict().keys() == ckpt.state_dict().keys()
+    assert config_dict(ckpt.config) == config_dict(native.config) == stored
 
 
 def test_reloaded_pipeline_delivers_the_calibration(bench_run, bench_dataset_root):

@@ -437,20 +437,17 @@ def test_coverage_erasing_blanks_a_rectangle_per_view_in_training(synthetic_data
     assert bool((out[~zero.unsqueeze(3).expand_as(out)] == 0.5).all())  # the rest untouched
 
 
-def test_check_signature_fills_policy_defaults_but_catches_real_differences():
-    """A checkpoint whose policy node left fields at their defaults (the YAML once restated fewer of them)
-    resumes under a config that spells them out; a field that really differs is refused, by name."""
-    from policies.base import hydra_node, with_policy_defaults
-    from runner.checkpoint import check_signature
+def test_a_head_config_round_trips_and_the_resume_check_names_the_key():
+    """The checkpoint's description of a head is its config.json dict: it round-trips through the policy type; the resume
+    check ignores where the head runs (device) and names the field that really differs."""
+    from policies.base import config_dict, config_from_dict
     from policies.dp import DPConfig
+    from runner.checkpoint import check_policy_config
 
-    def check(a, b, path):
-        check_signature(with_policy_defaults(a), with_policy_defaults(b), path)
-
-    full = {"policy": hydra_node(DPConfig), "state_dim": 5}
-    old = {"policy": {k: v for k, v in full["policy"].items() if k not in ("beta_start", "use_state", "clip_sample_range")},
-           "state_dim": 5}
-    check(old, full, "old.pt")  # same head
-    changed = {"policy": {**full["policy"], "horizon": 32}, "state_dim": 5}
-    with pytest.raises(ValueError, match="policy.horizon: 16 vs 32"):
-        check(old, changed, "old.pt")
+    a = config_dict(DPConfig(preprocess="none", device="cpu"))
+    assert a["type"] == "argus_dp" and config_dict(config_from_dict(a)) == a
+    check_policy_config(a, {**a, "device": "cuda"}, "a.pt")
+    with pytest.raises(ValueError, match=r"checkpoint a.pt was trained with another config .*policy.horizon: 16 vs 32"):
+        check_policy_config(a, config_dict(DPConfig(preprocess="none", device="cpu", horizon=32)), "a.pt")
+    with pytest.raises(ValueError, match=r"policy_config must name a registered policy type .*got type='nope'"):
+        config_from_dict({**a, "type": "nope"}, "policy_config")

@@ -38,7 +38,7 @@ def test_portable_path_rule(tmp_path):
 
 
 def test_a_final_evaluation_records_no_absolute_path(bench_dataset_root, tmp_path):
-    from runner.closed_loop import final_evaluation
+    from runner.closed_loop import FinalEval, final_evaluation
     from runner.train_loop import train
 
     run = tmp_path / "run"
@@ -46,7 +46,7 @@ def test_a_final_evaluation_records_no_absolute_path(bench_dataset_root, tmp_pat
                          "steps=1", "progress=false", f"output_dir={run}", "final_eval.regions=[a]",
                          "final_eval.episodes_per_region=1", "env=tabletop", "env.max_steps=2", f"final_eval.results_file={tmp_path / 'cell.json'}"])
     out = train(cfg)
-    final_evaluation(cfg, out["checkpoint"], run / "eval_final")
+    final_evaluation(FinalEval.from_config(cfg), out["checkpoint"], run / "eval_final")
     for f in (run / "eval_final" / "results.json", tmp_path / "cell.json"):  # the run's file and the study's cell copy
         res = json.loads(f.read_text())
         absolute = [s for s in strings(res) if os.path.isabs(s) or str(tmp_path) in s or str(REPO) in s]

@@ -51,8 +51,10 @@ def test_checkpoint_contents_and_atomic_write(synthetic_data_dir, tmp_path):
     out = train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "steps=2"))
     assert len(out["losses"]) == 2 and np.isfinite(out["losses"]).all() and min(out["losses"]) > 0, out["losses"]
     ck = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
-    assert {"model", "optimizer", "scheduler", "ema", "rng", "signature", "config", "epoch", "batch_in_epoch"} <= set(ck)
-    assert ck["step"] == 2 and ck["signature"]["preprocess"]["_target_"] == "policies.preprocess.NonePreprocess"
+    assert {"model", "optimizer", "scheduler", "ema", "rng", "policy_config", "config", "epoch", "batch_in_epoch"} <= set(ck)
+    assert ck["format"] == "argus-policy-checkpoint/2" and "signature" not in ck
+    assert ck["step"] == 2 and ck["policy_config"]["preprocess"]["_target_"] == "policies.preprocess.NonePreprocess"
+    assert ck["policy_config"]["type"] == "argus_dp" and ck["policy_config"]["input_features"]["observation.state"]["shape"] == [4]
     assert not [p for p in (tmp_path / "checkpoints").iterdir() if p.name != "last.pt"]  # no temp files left
     # a failing save leaves the previous checkpoint intact
     path = tmp_path / "checkpoints" / "last.pt"
@@ -73,6 +75,8 @@ def test_resume_with_another_config_is_a_clear_error(synthetic_data_dir, tmp_pat
         train(smoke(synthetic_data_dir, tmp_path, "preprocess=kyc", "steps=4", "resume=true"))
     with pytest.raises(ValueError, match=r"trained with another config.*policy.down_dims"):
         train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "policy.down_dims=[16,32]", "steps=4", "resume=true"))
+    with pytest.raises(ValueError, match=r"trained with another config.*policy.horizon: 16 vs 12"):
+        train(smoke(synthetic_data_dir, tmp_path, "preprocess=none", "policy.horizon=12", "steps=4", "resume=true"))
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match=r"junk.pt could not be read"):
         train(smoke(synthetic_data_dir, tmp_path / "x", "preprocess=none", f"checkpoint_path={tmp_path / 'junk.pt'}"))
@@ -81,6 +85,24 @@ def test_resume_with_another_config_is_a_clear_error(synthetic_data_dir, tmp_pat
 def _run(args: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
     env = {**os.environ, "ARGUS_LOG_DIR": str(cwd / "outputs"), "HYDRA_FULL_ERROR": "0"}
     return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_a_checkpoint_of_the_older_format_is_refused_by_name(tmp_path):
+    """Format /1 (the head described by a signature of Hydra nodes and dims) is refused, naming the file and the commit
+    that wrote it, by resume, eval.py's load_policy and the loader alike."""
+    from runner.closed_loop import load_policy
+
+    old = tmp_path / "old.pt"
+    atomic_torch_save({"format": "argus-policy-checkpoint/1", "commit": "0123abc", "model": {},
+                       "signature": {"policy": {"_target_": "policies.dp.DPConfig"}, "state_dim": 4}}, old)
+    want = r"old.pt was written by an older version of this code .*argus-policy-checkpoint/1.*retrain it.*0123abc"
+    with pytest.raises(ValueError, match=want):
+        load_checkpoint(old)
+    with pytest.raises(ValueError, match=want):
+        load_policy(old)
+    atomic_torch_save({"format": "something/else"}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match=r"other.pt is not an ARGUS policy checkpoint"):
+        load_checkpoint(tmp_path / "other.pt")
 
 
 def test_cli_unknown_override_and_bad_dataset_messages(synthetic_data_dir, tmp_path):
@@ -286,7 +308,7 @@ def test_checkpoints_leave_out_the_frozen_reconstruction(bench_dataset_root, tmp
     assert size_v <= 1.05 * size_d, (size_v, size_d)
     ck = load_checkpoint(a["checkpoint"])
     assert not any(".reconstruction." in k for k in ck["model"])
-    rec = ck["signature"]["reconstruction"]
+    rec = ck["reconstruction"]
     assert rec["weights"] == str(weights) and len(rec["sha256"]) == 64
     policy, _ = load_policy(a["checkpoint"])  # rebuilt from the config, weights from the file
     torch.testing.assert_close(policy.preprocess.layer.reconstruction.model.state_dict()["camera_head.trunk.0.norm1.weight"],
