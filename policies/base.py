@@ -223,9 +223,9 @@ class ArgusPolicyMixin:
         return [p for p in self.parameters() if p.requires_grad]  # type: ignore[attr-defined]
 
     def _save_pretrained(self, save_directory: Path, state_dict: Mapping[str, Tensor] | None = None) -> None:
-        """``config.json`` + ``model.safetensors`` (``state_dict`` or this module's), without the frozen,
-        rebuildable reconstruction (as train.py's checkpoints)."""
-        self.config._save_pretrained(Path(save_directory))
+        """``config.json`` (:func:`config_dict`, what train.py's checkpoints store) + ``model.safetensors``
+        (``state_dict`` or this module's), without the frozen, rebuildable reconstruction (as the checkpoints)."""
+        (Path(save_directory) / "config.json").write_text(json.dumps(config_dict(self.config), indent=4))
         sd = policy_state_dict(self, state_dict)  # type: ignore[arg-type]
         sd = {k: v.detach().cpu().contiguous() for k, v in sd.items()}
         total = sum(t.numel() * t.element_size() for t in sd.values())

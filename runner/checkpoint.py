@@ -161,10 +161,9 @@ def save_training_checkpoint(path: str | Path, policy: nn.Module, optimizer: tor
         "config": record.config, "run_id": record.run_id, "train_seconds": float(state.train_seconds),
         "commit": record.commit, "dirty": record.dirty, "config_hash": config_hash(record.config),
         "dataset_frames": record.dataset_frames, "samples_seen": state.step * record.batch_size * record.world_size,
-        "world_size": record.world_size,
     }
-    if rng_per_rank is not None:
-        ck["rng_per_rank"] = list(rng_per_rank)
+    if rng_per_rank is not None:  # DDP: a single process's checkpoint has neither (WORLD_SIZE 1 when read)
+        ck.update(world_size=record.world_size, rng_per_rank=list(rng_per_rank))
     atomic_torch_save(ck, path)
     if keep is not None:
         atomic_torch_save({k: v for k, v in ck.items() if k not in ("optimizer", "scheduler", "rng", "rng_per_rank")}, keep)
