@@ -126,7 +126,7 @@ class DiffusionPolicyHead(ArgusPolicyMixin, PreTrainedPolicy):
     """Diffusion Policy over the views a preprocessor produces.
 
     ``DiffusionPolicyHead(config)`` builds everything from the config (``config.preprocess`` and its
-    features); train.py's :func:`~policies.features.make_policy` passes the parts it already has.
+    features); train.py's :func:`~runner.build.make_policy` passes the parts it already has.
 
     Args:
         config: :class:`DPConfig`.

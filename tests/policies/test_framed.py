@@ -177,7 +177,7 @@ def test_a_framed_row_trains_and_runs_a_closed_loop_episode(bench_dataset_root, 
     """2 training steps on the framed views (the fixture records 32 px; framed to 24 px), the head sized to the frame;
     then the checkpoint runs one closed-loop episode through the same preprocessing (dp_none), actions finite."""
     from argus_bench.evaluate import evaluate_policy
-    from runner.closed_loop import load_policy
+    from runner.closed_loop import load_policy, trained_dims
     from runner.train_loop import train
 
     out = train(compose_train(["experiment=smoke", "dataset=tabletop", f"dataset.root={bench_dataset_root}", f"row={row}",
@@ -189,7 +189,7 @@ def test_a_framed_row_trains_and_runs_a_closed_loop_episode(bench_dataset_root, 
     assert policy.preprocess.view_specs((32, 32))["cam0"][1:] == (24, 24)
     feats = policy.model.config.image_features  # the head's encoders are sized to the framed view, cropped at 0.9
     assert {tuple(f.shape[1:]) for f in feats.values()} == {(24, 24)} and tuple(policy.model.config.crop_shape) == (21, 21)
-    assert ckpt["signature"]["image_size"] == [32, 32]  # the env records what the dataset recorded; the head frames it
+    assert trained_dims(policy)[2] == (32, 32)  # the env records what the dataset recorded; the head frames it
     if row != "dp_none":
         return
 
