@@ -3,6 +3,7 @@ each bad input (issue "Heads apart from the machinery", "What a new user met")."
 
 from __future__ import annotations
 
+import functools
 import json
 import pickle
 import subprocess
@@ -28,7 +29,9 @@ def test_lerobot_layout_hands_the_task_as_a_string_across_processes():
         assert isinstance(env.task, str) and env.task == env.task_description and pickle.loads(pickle.dumps(env.task))
     finally:
         env.close()
-    vec = gym.vector.AsyncVectorEnv([lambda: make_env("pick_place", layout="lerobot", image_size=16)])
+    # spawn, not fork: a forked worker of this multi-threaded process can deadlock (LeRobot's own workers start clean)
+    vec = gym.vector.AsyncVectorEnv([functools.partial(make_env, "pick_place", layout="lerobot", image_size=16)],
+                                    context="spawn")
     try:
         vec.reset(seed=0)
         assert vec.get_attr("task") == (env.task,)
