@@ -336,7 +336,8 @@ class FinalEval:
     @classmethod
     def from_config(cls, cfg: Any) -> FinalEval:
         """From a composed train config (``final_eval``, ``env``, ``method`` / ``task_name``, ``device``, ``progress``)."""
-        c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, Mapping) else dict(cfg)
+        # a DictConfig is a Mapping too: convert it whole, or nested nodes (the recipe) stay DictConfigs JSON cannot write
+        c = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
         fe = c["final_eval"]
         env = {**c["env"], **{k: fe[k] for k in ("regions", "episodes_per_region", "seed", "layouts") if fe.get(k) is not None}}
         return cls(env=env, method=c.get("method") or c.get("task_name") or "policy", device=c.get("device", "auto"),

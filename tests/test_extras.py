@@ -6,7 +6,7 @@ hydra -> hydra-core) and checked against the requirements that install the packa
 
 - ``argus``: the project's dependencies (its two command-line tools: ``[tools]``, see ``TOOLS``);
 - ``argus_bench``: dependencies + ``[bench]``; ``training``: dependencies + ``[training]``;
-- ``policies`` (and ``train.py`` / ``eval.py``): dependencies + ``[policies]`` (which pulls ``[bench]`` and
+- ``policies``, ``runner`` (and ``train.py`` / ``eval.py``): dependencies + ``[policies]`` (which pulls ``[bench]`` and
   ``[training]``); ``study`` (run from a checkout after ``make install``): ``[all]``;
 - the LeRobot plugin: its own pyproject's dependencies.
 
@@ -32,13 +32,14 @@ REPO = Path(__file__).resolve().parents[1]
 PROJECT = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
 PLUGIN_DIR = REPO / "plugins" / "lerobot_policy_argus"
 PLUGIN = tomllib.loads((PLUGIN_DIR / "pyproject.toml").read_text())["project"]
-FIRST_PARTY = {"argus", "argus_bench", "training", "policies", "study", "lerobot_policy_argus"}
+FIRST_PARTY = {"argus", "argus_bench", "training", "policies", "runner", "study", "lerobot_policy_argus"}
 
 INSTALLED_BY: dict[str, list[str]] = {
     "argus": ["argus-robot"],
     "argus_bench": ["argus-robot[bench]"],
     "training": ["argus-robot[training]"],
     "policies": ["argus-robot[policies]"],
+    "runner": ["argus-robot[policies]"],
     "train.py": ["argus-robot[policies]"],
     "eval.py": ["argus-robot[policies]"],
     "study": ["argus-robot[all]"],
