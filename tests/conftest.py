@@ -72,3 +72,16 @@ def bench_dataset_root(tmp_path_factory) -> Path:
     generate(GenerateConfig(task="pick_place", regime="fixed", episodes=2, root=str(root), image_size=32, progress=False,
                             workers=0, image_writer_threads=0))
     return root
+
+
+def env_obs(item: dict, t: int = -1) -> dict:
+    """A benchmark-env-like observation (unbatched, uint8 HWC images, flat calibration) from a dataset item."""
+    obs = {}
+    for k, v in item.items():
+        if k.endswith("_is_pad") or not k.startswith(("observation.", "camera.")):
+            continue
+        x = v[t]
+        if k.startswith("observation.images."):
+            x = (x.permute(1, 2, 0) * 255).round().to(torch.uint8)
+        obs[k] = x.numpy()
+    return obs

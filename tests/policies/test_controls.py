@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import compose_train
+from conftest import compose_train, env_obs
 
 from runner.build import build
 from policies.dp.point_encoder import DP3Encoder
@@ -23,19 +23,6 @@ def smoke(data_dir, out_dir, *overrides: str):
 
 def one_batch(b, i: int = 5) -> dict:
     return {k: v[None] for k, v in b["dataset"][i].items() if isinstance(v, torch.Tensor)}
-
-
-def env_obs(item: dict, t: int = -1) -> dict:
-    """A benchmark-env-like observation (unbatched, uint8 HWC images, flat calibration) from a dataset item."""
-    obs = {}
-    for k, v in item.items():
-        if k.endswith("_is_pad") or not k.startswith(("observation.", "camera.")):
-            continue
-        x = v[t]
-        if k.startswith("observation.images."):
-            x = (x.permute(1, 2, 0) * 255).round().to(torch.uint8)
-        obs[k] = x.numpy()
-    return obs
 
 
 # ------------------------------------------------------------------------------------------------ dp_rgbd

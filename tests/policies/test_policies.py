@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import compose_train
+from conftest import compose_train, env_obs
 
 from runner.build import build
 from runner.train_loop import train
@@ -15,19 +15,6 @@ pytestmark = pytest.mark.usefixtures("one_thread")
 
 def smoke(data_dir, out_dir, *overrides: str):
     return compose_train(["experiment=smoke", f"paths.data_dir={data_dir}", f"output_dir={out_dir}", "progress=false", *overrides])
-
-
-def env_obs(item: dict, t: int = -1) -> dict:
-    """A benchmark-env-like observation (unbatched, uint8 HWC images, flat calibration) from a dataset item."""
-    obs = {}
-    for k, v in item.items():
-        if k.endswith("_is_pad") or not k.startswith(("observation.", "camera.")):
-            continue
-        x = v[t]
-        if k.startswith("observation.images."):
-            x = (x.permute(1, 2, 0) * 255).round().to(torch.uint8)
-        obs[k] = x.numpy()
-    return obs
 
 
 @pytest.mark.parametrize("preprocess", ["none", "argus", "kyc"])
