@@ -160,14 +160,15 @@ def test_the_report_heads_with_protocol_cells_and_files_the_rest_as_exploratory(
 
 def test_with_no_protocol_cells_the_report_is_the_committed_one_under_exploratory(tmp_path, monkeypatch):
     """The committed results (no sealed cell among them) with the fixture protocol: one line says there are no protocol
-    cells, and the exploratory section is docs/results.md as committed, its title aside."""
-    from study.report.cli import EXPLORATORY, TITLE, study_report
+    cells, and the exploratory section is docs/results.md's as committed."""
+    from study.report.cli import EXPLORATORY, study_report
 
     monkeypatch.chdir(REPO)  # the file listing names the cells as the report run from the checkout does
     md, _ = study_report("results", tmp_path / "results.md", protocol=PROTOCOL)
     text = md.read_text()
     proto, explo = text.split("\n" + EXPLORATORY, 1)
-    assert explo == (REPO / "docs" / "results.md").read_text()[len(TITLE):]
+    committed = (REPO / "docs" / "results.md").read_text()
+    assert explo == committed.split("\n" + EXPLORATORY, 1)[1]  # docs/results.md as committed, below its protocol part
     proto, faults = proto.split("## Protocol\n", 1)[1].split("## Faults\n")
     assert [l for l in proto.splitlines() if l] == [next(l for l in proto.splitlines() if l.startswith("No protocol cells yet"))]
     assert [l for l in faults.splitlines() if l] == [next(l for l in faults.splitlines() if l.startswith("No fault files yet"))]
