@@ -9,6 +9,8 @@ import shlex
 import sys
 from pathlib import Path
 
+import pytest
+
 from conftest import REPO
 
 from argus_bench.evaluate import EVAL_CAMERAS, EvalResult, eval_seeds, portable_path
@@ -86,6 +88,7 @@ def test_the_default_sweep_is_the_issues_cells_at_every_level_and_bad_arguments_
         assert err.startswith("error: ") and err.count("\n") == 1 and says in err, (bad, err)
 
 
+@pytest.mark.slow  # ~40 s: trains a checkpoint and runs eval.py twice (make test-slow)
 def test_one_tiny_cell_end_to_end(bench_dataset_root, tmp_path):
     """A 2-step smoke checkpoint where the sealed cell's lives, swept at dropout levels 0 and 2 on one layout per region."""
     results, runs = tmp_path / "results", tmp_path / "runs"

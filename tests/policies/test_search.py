@@ -44,8 +44,8 @@ def _expected(exp: str, task: str, bench_dir: str, method: str, seed: int, setti
 
 def test_stage1_dry_run_commands_are_the_running_searchs(tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("ARGUS_DATA_DIR", raising=False)
-    res, runs = Path("results/search"), Path("outputs/search")
-    lines = _dry(capsys, "stage=image_size", "rows=dp_argus")
+    res, runs = tmp_path / "search", Path("outputs/search")  # an empty results_dir: the committed search cells skip
+    lines = _dry(capsys, "stage=image_size", "rows=dp_argus", f"results_dir={res}")
     common = ["final_eval.seed=1", "policy.crop_ratio=0.9", "dataset.canonical.crop_ratio=0.9"]
     # size 64 on both benchmarks: /work/notes/search.sh's overrides, nothing more
     s = "s64_crop0.9_steps3500"
