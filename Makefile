@@ -32,9 +32,9 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m argus.demo out=outputs/demo
 
-## The default test suite (slow tests excluded; see pyproject's markers).
+## The default test suite (slow tests excluded; see pyproject's markers), on every core (pytest-xdist).
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
