@@ -46,7 +46,7 @@ class LeRobotLayout(gym.Wrapper):
     def task(self) -> str:
         """The instruction, as LeRobot's ``get_attr("task")`` reads it across processes: a string, not the simulator's
         task object (which holds MuJoCo state that cannot be pickled, and killed async eval workers)."""
-        return self.env.unwrapped.instruction
+        return self.task_description
 
     def _convert(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
         out: dict[str, Any] = {"pixels": {c: obs[image_key(c)] for c in self.cameras},

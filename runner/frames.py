@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from argus.schema import DEPTH_PREFIX, IMAGE_PREFIX, K_key, T_key, depth_key, is_depth_key
-from policies.stats import episode_bounds  # noqa: F401 - the frames index episodes as the stats do
+from policies.stats import episode_bounds
 
 
 

@@ -26,7 +26,7 @@ from argus_bench.evaluate import EVAL_CAMERAS, LAYOUTS
 from study.paths import cell_path, config_dir
 from study.rows import rows
 
-__all__ = ["Protocol", "expected_experiment", "family_cell_path", "family_dir", "load_protocol", "protocol_file", "protocol_issues",
+__all__ = ["Protocol", "expected_experiment", "family_cell_path", "family_dir", "load_protocol", "plan_issues", "protocol_file", "protocol_issues",
            "split_protocol"]
 
 _SHA = re.compile(r"^[0-9a-f]{40}$")
@@ -126,6 +126,18 @@ def expected_experiment(protocol: Protocol, benchmark: str, method: str) -> str 
     return row.experiment(str(base))
 
 
+def plan_issues(result: Any, episodes_per_region: int, regions: Sequence[str]) -> list[str]:
+    """Why a cell's ``result`` was not scored on the evaluation plan (layouts per region, regions); ``[]``: it was.
+    The protocol's sealed cells and the search's validation cells are checked against their plans by this one test."""
+    out = []
+    if int(result.episodes_per_region) != int(episodes_per_region):
+        out.append(f"{result.episodes_per_region} layouts per region, not {episodes_per_region}")
+    lacking = [r for r in regions if r not in result.successes]
+    if lacking:
+        out.append(f"regions {lacking} not scored")
+    return out
+
+
 def protocol_issues(result: Any, benchmark: str, method: str, protocol: Protocol | None) -> list[str]:
     """Why a cell's ``result`` (:class:`argus_bench.evaluate.EvalResult`) is not a protocol cell; ``[]``: it is one."""
     if protocol is None:
@@ -134,11 +146,7 @@ def protocol_issues(result: Any, benchmark: str, method: str, protocol: Protocol
     out = []
     if result.layouts != protocol.layouts:
         out.append(f"layouts {result.layouts}, not {protocol.layouts}")
-    if int(result.episodes_per_region) != protocol.episodes_per_region:
-        out.append(f"{result.episodes_per_region} layouts per region, not {protocol.episodes_per_region}")
-    lacking = [r for r in protocol.regions if r not in result.successes]
-    if lacking:
-        out.append(f"regions {lacking} not scored")
+    out += plan_issues(result, protocol.episodes_per_region, protocol.regions)
     if protocol.methods and method not in protocol.methods:
         out.append(f"method {method} not in the protocol")
     if not protocol.experiments:

@@ -25,7 +25,7 @@ from typing import Any
 
 from argus_bench.evaluate import EvalResult
 from study.paths import cell_path, config_dir
-from study.protocol import protocol_file
+from study.protocol import plan_issues, protocol_file
 from study.rows import rows
 
 __all__ = ["RECORDED_PX", "ROBUST_CONDITIONS", "RobustOption", "SearchCell", "SearchPlan", "Setting", "SettingScore",
@@ -240,11 +240,7 @@ def check_validation(res: EvalResult, plan: SearchPlan, steps: int | None) -> li
     out = []
     if res.layouts != "shared" or res.timing.get("eval_seed") != plan.eval_seed:
         out.append(f"layouts {res.layouts} seed {res.timing.get('eval_seed')}, not the validation layouts (shared, seed {plan.eval_seed})")
-    if int(res.episodes_per_region) != plan.episodes_per_region:
-        out.append(f"{res.episodes_per_region} layouts per region, not {plan.episodes_per_region}")
-    lacking = [r for r in plan.regions if r not in res.successes]
-    if lacking:
-        out.append(f"regions {lacking} not scored")
+    out += plan_issues(res, plan.episodes_per_region, plan.regions)
     if steps is not None and res.timing.get("step") not in (None, steps):
         out.append(f"trained {res.timing.get('step')} steps, not {steps}")
     return out

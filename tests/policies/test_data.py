@@ -9,7 +9,8 @@ from conftest import compose_train
 
 from argus_bench.tabletop.dataset import load_dataset
 from runner.build import build
-from runner.frames import InMemoryFrames, episode_bounds
+from policies.stats import episode_bounds
+from runner.frames import InMemoryFrames
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
